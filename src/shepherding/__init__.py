@@ -1,0 +1,40 @@
+"""shepherding: reactive swarm shepherding after El-Fiqi et al. 2020 and Strömbom et al. 2014.
+
+Quick start::
+
+    from shepherding import Scenario, simulate
+    res = simulate(Scenario(model="elfiqi", n_sheep=100, speed_ratio=1.25, pattern="P1"), seeds=range(30))
+    print(res.success_rate, res.mean_steps)
+    df = res.to_pandas()
+"""
+
+from shepherding.params import (
+    ArenaParams,
+    DispersionParams,
+    DogParams,
+    SheepParams,
+    StrombomParams,
+    Switches,
+    flock_radius,
+)
+from shepherding.results import Results, Trajectory
+from shepherding.scenario import MODELS, Scenario
+from shepherding.simulate import simulate
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "MODELS",
+    "ArenaParams",
+    "DispersionParams",
+    "DogParams",
+    "Results",
+    "Scenario",
+    "SheepParams",
+    "StrombomParams",
+    "Switches",
+    "Trajectory",
+    "__version__",
+    "flock_radius",
+    "simulate",
+]

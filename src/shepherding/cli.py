@@ -1,0 +1,187 @@
+"""Command-line interface: ``shepherding run ...``. The CLI only parses options and calls the API."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from typing import Any
+
+import click
+
+from shepherding.init.patterns import PATTERNS
+
+
+
+@click.group(
+    name="shepherding",
+    context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 110},
+)
+@click.version_option(package_name="shepherding", message="%(version)s")
+def app() -> None:
+    """Reactive swarm shepherding (El-Fiqi et al. 2020; Strömbom et al. 2014)."""
+
+
+def _parse_value(text: str) -> Any:
+    low = text.strip().lower()
+    if low in ("true", "yes", "on"):
+        return True
+    if low in ("false", "no", "off"):
+        return False
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def parse_sets(items: tuple[str, ...] | list[str]) -> dict[str, Any]:
+    """``["switches.decay_k=2", "dog.r2=5"]`` -> ``{"switches.decay_k": 2, "dog.r2": 5}``."""
+    out: dict[str, Any] = {}
+    for item in items:
+        if "=" not in item:
+            raise click.BadParameter(f"{item!r} is not KEY=VALUE", param_hint="'--set'")
+        key, value = item.split("=", 1)
+        out[key.strip()] = _parse_value(value)
+    return out
+
+
+def _parse_cells(text: str) -> tuple[int, ...]:
+    try:
+        return tuple(int(c) for c in text.replace(" ", "").split(",") if c)
+    except ValueError:
+        raise click.BadParameter(f"{text!r} is not a comma-separated list of cells 0..24", param_hint="'--cells'") from None
+
+
+def scenario_options(f):
+    """The scenario options shared by every command that simulates."""
+    options = [
+        click.option("--model", type=click.Choice(["elfiqi", "strombom"]), default="elfiqi", show_default=True,
+                     help="The paper's proposed model or the Strömbom 2014 baseline."),
+        click.option("--sheep", type=click.IntRange(min=1), default=100, show_default=True, help="Number of sheep N."),
+        click.option("--dogs", type=click.IntRange(min=1), default=1, show_default=True, help="Number of sheepdogs M."),
+        click.option("--speed-ratio", type=click.FloatRange(min=0.0, min_open=True), default=1.5, show_default=True,
+                     help="Dog/sheep speed ratio S_beta/S_pi."),
+        click.option("--pattern", type=click.Choice(list(PATTERNS), case_sensitive=False), default="P1",
+                     show_default=True, help="Initial sheep pattern."),
+        click.option("--cells", default=None, help="Custom start cells 0..24 of the 5x5 grid, e.g. '0,4,20,24'."),
+        click.option("--density", type=click.FloatRange(0.0, 1.0), default=0.0, show_default=True,
+                     help="Obstacle density rho (0.01 = 1%)."),
+        click.option("--max-steps", type=click.IntRange(min=1), default=2000, show_default=True, help="Step cap T_max."),
+        click.option("--dog-start", type=click.Choice(["auto", "fixed", "box"]), default="auto", show_default=True,
+                     help="Dog start: fixed <25,47>, uniform in the dog box, or auto (fixed for one dog)."),
+        click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
+                     help="Override any parameter, e.g. --set switches.decay_k=2 --set dog.r2=5 (repeatable)."),
+    ]  # fmt: skip
+    for option in reversed(options):
+        f = option(f)
+    return f
+
+
+def build_scenario(model, sheep, dogs, speed_ratio, pattern, cells, density, max_steps, dog_start, sets):
+    from shepherding.scenario import Scenario
+
+    changes: dict[str, Any] = dict(
+        model=model,
+        n_sheep=sheep,
+        n_dogs=dogs,
+        speed_ratio=speed_ratio,
+        pattern=_parse_cells(cells) if cells else pattern.upper(),
+        density=density,
+        max_steps=max_steps,
+        dog_start=dog_start,
+    )
+    changes.update(parse_sets(sets))
+    return Scenario().replace(**changes)
+
+
+@app.command()
+@scenario_options
+@click.option("--seeds", type=click.IntRange(min=1), default=30, show_default=True, help="Run seeds 0..K-1.")
+@click.option("--seed", type=click.IntRange(min=0), default=None, help="Run this single seed instead.")
+@click.option("--dtype", type=click.Choice(["float64", "float32"]), default="float64", show_default=True)
+@click.option("--threads", type=click.IntRange(min=1), default=None, help="Kernel threads (default: all cores).")
+@click.option("--json", "as_json", is_flag=True, help="One JSON object per run on stdout.")
+def run(seeds, seed, dtype, threads, as_json, **scenario_kw) -> None:
+    """Simulate one scenario over a range of seeds and summarise the runs."""
+    scenario = build_scenario(**scenario_kw)
+    seed_list = [seed] if seed is not None else list(range(seeds))
+    results = _run_with_progress(scenario, seed_list, dtype, threads, quiet=as_json)
+    if as_json:
+        for row in results.records():
+            print(json.dumps({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()}))
+        return
+    _print_summary(scenario, results)
+
+
+def _run_with_progress(scenario, seeds: list[int], dtype: str, threads: int | None, quiet: bool):
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    from shepherding.results import Results
+    from shepherding.simulate import simulate
+
+    console = Console(stderr=True)
+    chunk = max(8, min(256, len(seeds) // 10 or 8))
+    parts = []
+    columns = [TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TimeRemainingColumn()]
+    with Progress(*columns, console=console, disable=quiet or not console.is_terminal, transient=True) as bar:
+        task = bar.add_task("runs", total=len(seeds))
+        for start in range(0, len(seeds), chunk):
+            idx = list(range(start, min(start + chunk, len(seeds))))
+            parts.append((idx, simulate(scenario, [seeds[i] for i in idx], dtype=dtype, threads=threads)))
+            bar.advance(task, len(idx))
+    return Results.merge(parts, len(seeds))
+
+
+def _print_summary(scenario, results) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console()
+    df = results.to_pandas()
+    title = (
+        f"{scenario.model}  N={scenario.n_sheep}  M={scenario.n_dogs}  ratio={scenario.speed_ratio:g}  "
+        f"{scenario.pattern_name}  density={scenario.density:g} ({scenario.n_obstacles} obstacles)  cap={scenario.max_steps}"
+    )
+    table = Table(title=title)
+    for col in ("seed", "success", "steps", "in goal", "collect", "drive", "dispersion"):
+        table.add_column(col, justify="right")
+    if len(df) <= 40:
+        for row in df.itertuples():
+            table.add_row(
+                str(row.seed), "yes" if row.success else "no", str(row.steps), f"{row.fraction_in_goal:.0%}",
+                str(row.collect_steps), str(row.drive_steps), f"{row.dispersion_mean:.2f}",
+            )  # fmt: skip
+    console.print(table)
+    console.print(
+        f"runs {len(df)}   success rate {df.success.mean():.0%}   mean steps (failures at cap) {df.steps.mean():.1f}   "
+        f"median {df.steps.median():.0f}   mean in goal {df.fraction_in_goal.mean():.0%}"
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: errors become one line on stderr and a non-zero exit, never a traceback."""
+    args = sys.argv[1:] if argv is None else list(argv)
+    try:
+        app.main(args=args or ["--help"], prog_name="shepherding", standalone_mode=False)
+    except click.exceptions.Exit as e:
+        return e.exit_code
+    except click.exceptions.Abort:
+        print("shepherding: aborted", file=sys.stderr)
+        return 130
+    except click.ClickException as e:
+        print(f"shepherding: error: {e.format_message()}", file=sys.stderr)
+        return 2
+    except ValueError as e:
+        print(f"shepherding: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("shepherding: interrupted", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""The step engine: Numba kernels over a batch of environments and an obvious NumPy reference."""

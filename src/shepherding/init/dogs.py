@@ -1,0 +1,28 @@
+"""Dog start positions (SPEC §4, A4, A27)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from shepherding.params import ArenaParams
+
+DOG_STARTS = ("auto", "fixed", "box")
+
+
+def dog_positions(rng: np.random.Generator, n_dogs: int, mode: str, arena: ArenaParams) -> np.ndarray:
+    """(n_dogs, 2) start positions.
+
+    ``fixed``: every dog at ``arena.dog_start`` (<25, 47>, Exp 0/1). ``box``: uniform in I_B
+    ([15,35]x[45,50], Exp 2). ``auto``: fixed for one dog, box for several (dogs stacked on one
+    point would be indistinguishable).
+    """
+    if mode == "auto":
+        mode = "fixed" if n_dogs == 1 else "box"
+    if mode == "fixed":
+        return np.tile([arena.dog_start_x, arena.dog_start_y], (n_dogs, 1)).astype(float)
+    if mode == "box":
+        u = rng.random((n_dogs, 2))
+        x = arena.dog_box_x + u[:, 0] * arena.dog_box_width
+        y = arena.dog_box_y + u[:, 1] * arena.dog_box_height
+        return np.stack([x, y], axis=1)
+    raise ValueError(f"dog_start={mode!r} is unknown; choose one of {', '.join(DOG_STARTS)}")

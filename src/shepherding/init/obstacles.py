@@ -1,0 +1,35 @@
+"""Obstacle layouts from a density (SPEC §3.8, A25).
+
+Obstacles are soft repulsive points; the radius is only drawn. Two readings of "density" rho:
+``count`` (the authors' code): n = floor(2500 rho) obstacles per 50x50 field;
+``area`` (the paper's text, the ``paper`` profile): n = floor(2500 rho / (pi r^2)) so that the discs cover
+the fraction rho of the arena.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from shepherding.params import ArenaParams
+
+# Guards floor() against 2500*0.002 = 4.999999...
+_EPS = 1e-9
+
+
+def obstacle_count(density: float, reading: str, arena: ArenaParams) -> int:
+    area = arena.size * arena.size
+    if reading == "count":
+        return int(math.floor(area * density + _EPS))
+    if reading == "area":
+        return int(math.floor(area * density / (math.pi * arena.obstacle_radius**2) + _EPS))
+    raise ValueError(f"obstacle_density_reading={reading!r} is unknown; choose 'area' or 'count'")
+
+
+def obstacle_positions(rng: np.random.Generator, count: int, lattice: bool, arena: ArenaParams) -> np.ndarray:
+    """(count, 2) centres, i.i.d. uniform over the field; integer lattice {0..L}^2 like the code."""
+    if lattice:
+        side = int(math.floor(arena.size))
+        return rng.integers(0, side + 1, size=(count, 2)).astype(float)
+    return rng.random((count, 2)) * arena.size

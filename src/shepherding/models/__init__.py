@@ -1,0 +1,5 @@
+"""The shepherding models, as small Numba functions over one environment's arrays.
+
+``elfiqi``: the paper's proposed model (SPEC §3). ``strombom``: the 2014 baseline (SPEC §2).
+``registry`` maps model names to the ids the kernel dispatches on.
+"""

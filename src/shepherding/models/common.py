@@ -1,0 +1,51 @@
+"""Geometry shared by the models (SPEC §1): unit vectors, wrapped angles, flock statistics."""
+
+from __future__ import annotations
+
+import math
+
+from shepherding.engine.jit import fconst, njit
+
+
+@njit(inline="always")
+def unit(dx, dy):
+    """unit(v) = v/|v|, and the zero vector for v = 0 (like the C++ normalize())."""
+    n2 = dx * dx + dy * dy
+    if n2 > 0:
+        inv = fconst(dx, 1.0) / math.sqrt(n2)
+        return dx * inv, dy * inv
+    return dx * fconst(dx, 0.0), dy * fconst(dx, 0.0)
+
+
+@njit(inline="always")
+def angdiff(a, b, wrap):
+    """|a - b|, wrapped into [0, pi] (or the code's raw difference when ``wrap`` is false, A14)."""
+    d = abs(a - b)
+    if wrap:
+        two_pi = fconst(a, 2.0 * math.pi)
+        d = d % two_pi
+        if d > fconst(a, math.pi):
+            d = two_pi - d
+    return d
+
+
+@njit
+def flock_stats(x, y):
+    """Centre of mass Gamma, the furthest sheep from it and that distance."""
+    n = x.shape[0]
+    cx = fconst(x[0], 0.0)
+    cy = fconst(x[0], 0.0)
+    for i in range(n):
+        cx += x[i]
+        cy += y[i]
+    inv_n = fconst(x[0], 1.0) / fconst(x[0], n)
+    cx *= inv_n
+    cy *= inv_n
+    best = fconst(x[0], -1.0)
+    far = 0
+    for i in range(n):
+        d2 = (x[i] - cx) ** 2 + (y[i] - cy) ** 2
+        if d2 > best:
+            best = d2
+            far = i
+    return cx, cy, far, math.sqrt(best)

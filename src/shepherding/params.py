@@ -1,0 +1,222 @@
+"""Immutable model parameters with the paper's defaults (SPEC §2.1, §3.1) and the §9 switches.
+
+Every numeric field declares its allowed range in its metadata; :func:`validate` checks all of them,
+so an invalid value raises ``ValueError`` naming the field, the value and the range.  Fields whose
+value is one of a few named readings declare ``choices``.
+
+Symbol map (paper -> field):
+
+============  =================================  ==========================
+paper         meaning                            field
+============  =================================  ==========================
+S_pi          sheep step length                  ``SheepParams.speed``
+R_pi_beta     sheep sensing range for dogs       ``SheepParams.dog_sensing_range``
+R^s_pi_pi     cohesion (sensing) range           ``SheepParams.cohesion_range``
+R^a_pi_pi     sheep-sheep avoidance range        ``SheepParams.avoidance_range``
+R^a_pi_o      sheep obstacle range               ``SheepParams.obstacle_range``
+W_pi_Lambda   cohesion weight                    ``SheepParams.w_cohesion``
+W_pi_pi       sheep-sheep repulsion weight       ``SheepParams.w_avoidance``
+W_pi_beta     repulsion-from-dog weight          ``SheepParams.w_dog``
+W_pi_o        repulsion-from-obstacle weight     ``SheepParams.w_obstacle``
+W_pi_v        previous-direction weight          ``SheepParams.w_inertia``
+W_e_pi        sheep jitter weight                ``SheepParams.w_jitter``
+eta           jitter amplitude                   ``SheepParams.jitter_amplitude``
+R_beta_beta   dog-dog avoidance range            ``DogParams.avoidance_range``
+W_beta_beta   dog-dog repulsion weight           ``DogParams.w_avoidance``
+W_e_beta      dog jitter weight                  ``DogParams.w_jitter``
+W_beta_o      dog-from-obstacle weight           ``DogParams.w_obstacle`` (used only when
+                                                 ``Switches.dog_obstacle_repulsion``)
+R2            dog-sheep stand-off                ``DogParams.r2``
+R3            dog influence length               ``DogParams.r3``
+R1 (= f_n)    flock radius R^a_pi_pi sqrt(2N)    derived: :func:`flock_radius`
+k             M1 decay factor                    ``Switches.decay_k``
+P_G, D        goal centre and radius             ``ArenaParams.goal``, ``ArenaParams.goal_radius``
+I_Pi, I_B     sheep and dog start boxes          ``ArenaParams.sheep_box``, ``ArenaParams.dog_box``
+============  =================================  ==========================
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+INF = math.inf
+
+
+def _num(default: float, lo: float = 0.0, hi: float = INF, *, lo_open: bool = False, doc: str = "") -> Any:
+    return field(default=default, metadata={"range": (lo, hi, lo_open), "doc": doc})
+
+
+def _choice(default: Any, choices: tuple, doc: str = "") -> Any:
+    return field(default=default, metadata={"choices": choices, "doc": doc})
+
+
+def _range_text(lo: float, hi: float, lo_open: bool) -> str:
+    left = "(" if lo_open else "["
+    right = ")" if hi == INF else "]"
+    return f"{left}{lo:g}, {'inf' if hi == INF else f'{hi:g}'}{right}"
+
+
+def check_number(name: str, value: Any, lo: float, hi: float = INF, lo_open: bool = False) -> None:
+    """Raise ``ValueError`` unless ``value`` is a finite-or-inf real number inside the range."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{name}={value!r} is not a number; allowed range {_range_text(lo, hi, lo_open)}")
+    if math.isnan(value) or value < lo or value > hi or (lo_open and value == lo):
+        raise ValueError(f"{name}={value!r} is out of range; allowed range {_range_text(lo, hi, lo_open)}")
+
+
+def check_choice(name: str, value: Any, choices: tuple) -> None:
+    if value not in choices:
+        allowed = ", ".join(repr(c) for c in choices)
+        raise ValueError(f"{name}={value!r} is not allowed; choose one of {allowed}")
+
+
+def validate(obj: Any, prefix: str = "") -> None:
+    """Check every field of a parameter dataclass against its declared range or choices."""
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        name = f"{prefix}{f.name}"
+        if "range" in f.metadata:
+            lo, hi, lo_open = f.metadata["range"]
+            check_number(name, value, lo, hi, lo_open)
+            if type(f.default) is int and value != int(value):
+                raise ValueError(f"{name}={value!r} is not an integer")
+        elif "choices" in f.metadata:
+            check_choice(name, value, f.metadata["choices"])
+
+
+class _Validated:
+    _prefix = ""
+
+    def __post_init__(self) -> None:
+        validate(self, self._prefix)
+
+    def replace(self, **changes: Any):
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+
+@dataclass(frozen=True)
+class SheepParams(_Validated):
+    """El-Fiqi sheep (SPEC §3.1, §3.4)."""
+
+    _prefix = "sheep."
+    speed: float = _num(1.0, lo_open=True, doc="S_pi: sheep step length per time step")
+    dog_sensing_range: float = _num(65.0, doc="R_pi_beta")
+    cohesion_range: float = _num(3.0, doc="R^s_pi_pi")
+    avoidance_range: float = _num(0.4, lo_open=True, doc="R^a_pi_pi (also sets R1 = R^a sqrt(2N))")
+    obstacle_range: float = _num(5.0, lo_open=True, doc="R^a_pi_o, measured to the obstacle centre")
+    w_cohesion: float = _num(1.05, doc="W_pi_Lambda")
+    w_avoidance: float = _num(2.0, doc="W_pi_pi")
+    w_dog: float = _num(1.0, doc="W_pi_beta")
+    w_obstacle: float = _num(3.0, doc="W_pi_o")
+    w_inertia: float = _num(0.5, doc="W_pi_v")
+    w_jitter: float = _num(0.3, doc="W_e_pi")
+    jitter_amplitude: float = _num(0.05, doc="eta: per-axis jitter amplitude U(-eta, eta)")
+
+
+@dataclass(frozen=True)
+class DogParams(_Validated):
+    """El-Fiqi sheepdogs (SPEC §3.1, §3.5-3.7). The dog speed is ``Scenario.speed_ratio * sheep.speed``."""
+
+    _prefix = "dog."
+    r2: float = _num(4.0, doc="R2: minimum dog-sheep separation (collect stand-off)")
+    r3: float = _num(10.0, lo_open=True, doc="R3: dog influence length")
+    avoidance_range: float = _num(2.0, lo_open=True, doc="R_beta_beta")
+    w_avoidance: float = _num(0.5, doc="W_beta_beta")
+    w_jitter: float = _num(0.3, doc="W_e_beta")
+    jitter_amplitude: float = _num(0.05, doc="eta for the dog jitter")
+    w_obstacle: float = _num(2.0, doc="W_beta_o, applied only if Switches.dog_obstacle_repulsion")
+    obstacle_range: float = _num(5.0, lo_open=True, doc="dog obstacle range (code: 5)")
+    bearing_tolerance: float = _num(0.2, hi=math.pi, doc="circular path: bearing test, rad (A12)")
+    bearing_step: float = _num(0.1, lo_open=True, hi=math.pi, doc="quantised bearing step, rad (A13)")
+
+
+@dataclass(frozen=True)
+class StrombomParams(_Validated):
+    """Strömbom et al. 2014 baseline (SPEC §2.1)."""
+
+    _prefix = "strombom."
+    detection_range: float = _num(65.0, doc="r_s: shepherd detection distance")
+    interaction_range: float = _num(2.0, lo_open=True, doc="r_a: agent-agent repulsion distance")
+    w_repulsion: float = _num(2.0, doc="rho_a")
+    w_attraction: float = _num(1.05, doc="c: attraction to the LCM of n nearest neighbours")
+    w_shepherd: float = _num(1.0, doc="rho_s")
+    w_inertia: float = _num(0.5, doc="h")
+    w_noise: float = _num(0.3, doc="e: angular noise (agents and shepherd)")
+    graze_probability: float = _num(0.05, hi=1.0, doc="eta: move probability while grazing")
+    neighbour_fraction: float = _num(0.5, hi=1.0, lo_open=True, doc="n = floor(fraction * N)")
+    n_neighbours: int = _num(0, doc="n, if > 0 (overrides neighbour_fraction)")
+    stall_factor: float = _num(3.0, doc="shepherd stops within stall_factor * r_a of any agent")
+    stall_speed: float = _num(0.0, hi=1.0, doc="fraction of speed kept when stalled (0 = stops, A28)")
+
+    def neighbours(self, n_sheep: int) -> int:
+        n = self.n_neighbours if self.n_neighbours > 0 else math.floor(self.neighbour_fraction * n_sheep)
+        return max(0, min(int(n), n_sheep - 1))
+
+
+@dataclass(frozen=True)
+class ArenaParams(_Validated):
+    """Arena, goal and start boxes (SPEC §1, §4). Screen coordinates: +y points south."""
+
+    _prefix = "arena."
+    size: float = _num(50.0, lo_open=True, doc="L: side of the square field")
+    goal_x: float = _num(25.0, lo=-INF)
+    goal_y: float = _num(50.0, lo=-INF)
+    goal_radius: float = _num(10.0, lo_open=True, doc="D: success distance")
+    sheep_box_x: float = _num(20.0, lo=-INF)
+    sheep_box_y: float = _num(20.0, lo=-INF)
+    sheep_box_size: float = _num(10.0, lo_open=True, doc="side of I_Pi, split into 5x5 cells")
+    dog_box_x: float = _num(15.0, lo=-INF)
+    dog_box_y: float = _num(45.0, lo=-INF)
+    dog_box_width: float = _num(20.0)
+    dog_box_height: float = _num(5.0)
+    dog_start_x: float = _num(25.0, lo=-INF, doc="fixed dog start (Exp 0/1: <25, 47>)")
+    dog_start_y: float = _num(47.0, lo=-INF)
+    obstacle_radius: float = _num(1.0, lo_open=True, doc="drawing radius; sets the area density reading")
+
+    @property
+    def goal(self) -> tuple[float, float]:
+        return (self.goal_x, self.goal_y)
+
+
+@dataclass(frozen=True)
+class DispersionParams(_Validated):
+    """Index of dispersion sampling (SPEC §5, Eq. 16). ``every=0`` switches it off."""
+
+    _prefix = "dispersion."
+    every: int = _num(10, doc="sample every k steps; 0 = off")
+    n_quadrats: int = _num(100, lo=1)
+    quadrat_radius: float = _num(3.0, lo_open=True, doc="r_q (= R^s_pi_pi)")
+
+
+@dataclass(frozen=True)
+class Switches(_Validated):
+    """The SPEC §9 ambiguities, each a named reading. Defaults are the ``paper`` profile (§9.1)."""
+
+    _prefix = "switches."
+    decay_k: float = _num(1.0, doc="k in M1 (A31): 1 = paper profile, 2 = printed Eq. 1 / shipped configs")
+    m2_normaliser: str = _choice("neighbours", ("neighbours", "N"), "A5: 1/sqrt(|K_i|) or 1/sqrt(N)")
+    outer_circle: str = _choice("furthest", ("furthest", "fixed"), "A11: max(furthest, R1)+R2+R3 or R1+R2+R3")
+    circular_path: bool = _choice(True, (True, False), "circular-path approach on/off (§3.6)")
+    angle_wrap: bool = _choice(True, (True, False), "A14: wrapped angle difference, or the code's raw atan2")
+    # A13. The spec's table gives "exact" for the paper profile, but only the code's quantised bearing
+    # reproduces Table 3 (P1, ratio 1 / 3: 87 / 58 steps quantised vs 569 / 140 exact; paper 98 / 61),
+    # so the paper profile keeps the code's 0.1-rad steps. See README "Deviations".
+    bearing_quantised: bool = _choice(True, (True, False), "A13: the code's 0.1-rad bearing steps (else exact)")
+    formation_spacing: str = _choice("driving", ("driving", "all"), "A6: pi/(2 M_driving) or (22/7)/(2 M)")
+    formation_roles: str = _choice("relative", ("relative", "absolute"), "A7: intended roles or absolute IDs")
+    dog_obstacle_repulsion: bool = _choice(False, (True, False), "A8: dogs repelled by obstacles (W_beta_o)")
+    obstacle_density_reading: str = _choice("area", ("area", "count"), "A25: covered area or count per unit^2")
+    obstacle_lattice: bool = _choice(True, (True, False), "integer-lattice centres (code) or continuous")
+    jitter: str = _choice("box", ("box", "unit"), "A15: U(-eta,eta)^2 box jitter or a random unit vector")
+    dog_step_clip: bool = _choice(False, (True, False), "A24: clip the dog step to S_beta")
+    strombom_variant: str = _choice("true", ("true", "authors-code"), "§2.5/A19: Strömbom 2014 or the code's")
+    strombom_grazing: str = _choice("move", ("move", "stay"), "§2.2: grazing agents move w.p. eta, or stay")
+
+
+def flock_radius(n_sheep: int, avoidance_range: float = 0.4) -> float:
+    """R1 = f_n = R^a_pi_pi * sqrt(2N) (paper Eq. 4)."""
+    return avoidance_range * math.sqrt(2.0 * n_sheep)
