@@ -12,7 +12,6 @@ import click
 from shepherding.init.patterns import PATTERNS
 
 
-
 @click.group(
     name="shepherding",
     context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 110},
@@ -51,7 +50,9 @@ def _parse_cells(text: str) -> tuple[int, ...]:
     try:
         return tuple(int(c) for c in text.replace(" ", "").split(",") if c)
     except ValueError:
-        raise click.BadParameter(f"{text!r} is not a comma-separated list of cells 0..24", param_hint="'--cells'") from None
+        raise click.BadParameter(
+            f"{text!r} is not a comma-separated list of cells 0..24", param_hint="'--cells'"
+        ) from None
 
 
 def scenario_options(f):
@@ -68,7 +69,8 @@ def scenario_options(f):
         click.option("--cells", default=None, help="Custom start cells 0..24 of the 5x5 grid, e.g. '0,4,20,24'."),
         click.option("--density", type=click.FloatRange(0.0, 1.0), default=0.0, show_default=True,
                      help="Obstacle density rho (0.01 = 1%)."),
-        click.option("--max-steps", type=click.IntRange(min=1), default=2000, show_default=True, help="Step cap T_max."),
+        click.option("--max-steps", type=click.IntRange(min=1), default=2000, show_default=True,
+                     help="Step cap T_max."),
         click.option("--dog-start", type=click.Choice(["auto", "fixed", "box"]), default="auto", show_default=True,
                      help="Dog start: fixed <25,47>, uniform in the dog box, or auto (fixed for one dog)."),
         click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
@@ -117,7 +119,14 @@ def run(seeds, seed, dtype, threads, as_json, **scenario_kw) -> None:
 
 def _run_with_progress(scenario, seeds: list[int], dtype: str, threads: int | None, quiet: bool):
     from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
     from shepherding.results import Results
     from shepherding.simulate import simulate
@@ -125,7 +134,13 @@ def _run_with_progress(scenario, seeds: list[int], dtype: str, threads: int | No
     console = Console(stderr=True)
     chunk = max(8, min(256, len(seeds) // 10 or 8))
     parts = []
-    columns = [TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TimeRemainingColumn()]
+    columns = [
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+    ]
     with Progress(*columns, console=console, disable=quiet or not console.is_terminal, transient=True) as bar:
         task = bar.add_task("runs", total=len(seeds))
         for start in range(0, len(seeds), chunk):
@@ -143,7 +158,8 @@ def _print_summary(scenario, results) -> None:
     df = results.to_pandas()
     title = (
         f"{scenario.model}  N={scenario.n_sheep}  M={scenario.n_dogs}  ratio={scenario.speed_ratio:g}  "
-        f"{scenario.pattern_name}  density={scenario.density:g} ({scenario.n_obstacles} obstacles)  cap={scenario.max_steps}"
+        f"{scenario.pattern_name}  density={scenario.density:g} ({scenario.n_obstacles} obstacles)  "
+        f"cap={scenario.max_steps}"
     )
     table = Table(title=title)
     for col in ("seed", "success", "steps", "in goal", "collect", "drive", "dispersion"):

@@ -50,7 +50,9 @@ class Trajectory:
             chased=self.chased,
             obstacles=self.obstacles,
             meta=np.array(
-                json.dumps({"seed": int(self.seed), "success": self.success, "steps": self.steps, "scenario": self.scenario})
+                json.dumps(
+                    {"seed": int(self.seed), "success": self.success, "steps": self.steps, "scenario": self.scenario}
+                )
             ),
         )
         return path if path.suffix == ".npz" else path.with_suffix(path.suffix + ".npz")

@@ -11,9 +11,9 @@ from shepherding.init.dogs import DOG_STARTS
 from shepherding.init.obstacles import obstacle_count
 from shepherding.init.patterns import pattern_cells
 from shepherding.params import (
+    ArenaParams,
     DispersionParams,
     DogParams,
-    ArenaParams,
     SheepParams,
     StrombomParams,
     Switches,

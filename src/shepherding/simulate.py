@@ -175,9 +175,7 @@ def _simulate_group(
         fraction_in_goal=in_goal / n,
         collect_steps=list(collect),
         drive_steps=list(drive),
-        dispersion=[
-            disp[e, : (steps[e] // every[e] + 1)].copy() if every[e] > 0 else np.empty(0) for e in range(b)
-        ],
+        dispersion=[disp[e, : (steps[e] // every[e] + 1)].copy() if every[e] > 0 else np.empty(0) for e in range(b)],
         wall_time=np.full(b, wall / b),
         trajectories=trajectories,
     )

@@ -12,12 +12,14 @@ import numba as nb
 import numpy as np
 
 from shepherding.engine.dispersion import dispersion_index
+from shepherding.engine.grid import build_grid
 from shepherding.engine.jit import njit
 from shepherding.engine.layout import (
     F_DQ_R,
     F_GR,
     F_GX,
     F_GY,
+    F_R_PO,
     I_DEVERY,
     I_DNQ,
     I_MAXSTEPS,
@@ -31,19 +33,20 @@ from shepherding.models.common import flock_stats
 
 
 @njit
-def step_env(prm, iprm, x, y, vx, vy, bx, by, ox, oy, us, ud, ug, scr, iscr, out, tx, ty, mode, chased):
+def step_env(prm, iprm, x, y, vx, vy, bx, by, ox, oy, grid, us, ud, ug, scr, iscr, out, tx, ty, mode, chased):
     """Advance one environment by one synchronous step, in place (SPEC §3.9 steps 1-6).
 
-    ``scr`` (6, max(N, M)) float and ``iscr`` (M,) int are scratch; ``tx, ty, mode, chased`` (M,)
-    receive each dog's target, mode and chased sheep for this step.
+    ``grid`` is the obstacles' cell list (:func:`build_grid`); ``scr`` (7, max(N, M)) float and
+    ``iscr`` (M,) int are scratch; ``tx, ty, mode, chased`` (M,) receive each dog's target, mode and
+    chased sheep for this step.
     """
     n = x.shape[0]
     n_dogs = bx.shape[0]
     nx, ny, nvx, nvy = scr[0, :n], scr[1, :n], scr[2, :n], scr[3, :n]
     nbx, nby = scr[4, :n_dogs], scr[5, :n_dogs]
-    d2 = scr[4, :n]  # Strömbom's neighbour search; free until the dog step
+    d2 = scr[6, :n]
     if iprm[I_MODEL] == MODEL_ELFIQI:
-        elfiqi.sheep_step(prm, iprm, x, y, vx, vy, bx, by, ox, oy, us, nx, ny, nvx, nvy)
+        elfiqi.sheep_step(prm, iprm, x, y, vx, vy, bx, by, grid, us, nx, ny, nvx, nvy, d2)
     else:
         strombom.sheep_step(prm, iprm, x, y, vx, vy, bx, by, ox, oy, us, ug, nx, ny, nvx, nvy, d2)
     cx, cy, far, max_dist = flock_stats(x, y)
@@ -82,7 +85,8 @@ def run_env(e, prm, iprm, x, y, vx, vy, bx, by, ox, oy, rng_dyn, rng_disp,
     xe, ye, vxe, vye, bxe, bye = x[e], y[e], vx[e], vy[e], bx[e], by[e]
     oxe, oye = ox[e], oy[e]
     width = max(n, n_dogs)
-    scr = np.empty((6, width), dtype=x.dtype)
+    scr = np.empty((7, width), dtype=x.dtype)
+    grid = build_grid(oxe, oye, p[F_R_PO])
     iscr = np.zeros(n_dogs, dtype=np.int64)
     out = np.zeros(n, dtype=np.bool_)
     tx = np.empty(n_dogs, dtype=x.dtype)
@@ -118,7 +122,7 @@ def run_env(e, prm, iprm, x, y, vx, vy, bx, by, ox, oy, rng_dyn, rng_disp,
         fill_uniform(rng_dyn[e], ud)
         if strombom_model:
             fill_uniform(rng_dyn[e], ug)
-        step_env(p, ip, xe, ye, vxe, vye, bxe, bye, oxe, oye, us, ud, ug, scr, iscr, out, tx, ty, mode, chased)
+        step_env(p, ip, xe, ye, vxe, vye, bxe, bye, oxe, oye, grid, us, ud, ug, scr, iscr, out, tx, ty, mode, chased)
         for j in range(n_dogs):
             if mode[j] == MODE_COLLECT:
                 collect[e, j] += 1
@@ -165,10 +169,11 @@ def step_batch(prm, iprm, x, y, vx, vy, bx, by, ox, oy, us, ud, ug, tx, ty, mode
     the entry point the tests compare with the NumPy reference."""
     n = x.shape[1]
     n_dogs = bx.shape[1]
-    scr = np.empty((6, max(n, n_dogs)), dtype=x.dtype)
+    scr = np.empty((7, max(n, n_dogs)), dtype=x.dtype)
     iscr = np.zeros(n_dogs, dtype=np.int64)
     out = np.zeros(n, dtype=np.bool_)
     chased = np.zeros(n_dogs, dtype=np.int64)
     for e in range(x.shape[0]):
-        step_env(prm[e], iprm[e], x[e], y[e], vx[e], vy[e], bx[e], by[e], ox[e], oy[e],
+        grid = build_grid(ox[e], oy[e], prm[e, F_R_PO])
+        step_env(prm[e], iprm[e], x[e], y[e], vx[e], vy[e], bx[e], by[e], ox[e], oy[e], grid,
                  us[e], ud[e], ug[e], scr, iscr, out, tx[e], ty[e], mode[e], chased)  # fmt: skip

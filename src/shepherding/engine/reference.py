@@ -285,7 +285,9 @@ def strombom_shepherd(sc: Scenario, st: EnvState, ud: np.ndarray) -> tuple[np.nd
     gamma = p.mean(0)
     dist = np.linalg.norm(p - gamma, axis=1)
     if dist.max() <= strombom_grouping_radius(n, stp.interaction_range):
-        target = gamma + strombom_drive_offset(n, stp.interaction_range) * unit((gamma - np.array(sc.arena.goal))[None])[0]
+        target = (
+            gamma + strombom_drive_offset(n, stp.interaction_range) * unit((gamma - np.array(sc.arena.goal))[None])[0]
+        )
         mode = 1
     else:
         far = int(np.argmax(dist))

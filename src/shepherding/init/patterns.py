@@ -41,9 +41,7 @@ def pattern_cells(pattern: str | Sequence[int]) -> tuple[int, ...]:
     return cells
 
 
-def sheep_positions(
-    rng: np.random.Generator, n_sheep: int, cells: Sequence[int], arena: ArenaParams
-) -> np.ndarray:
+def sheep_positions(rng: np.random.Generator, n_sheep: int, cells: Sequence[int], arena: ArenaParams) -> np.ndarray:
     """(n_sheep, 2) start positions: a uniform cell from ``cells``, then a uniform point in it."""
     side = arena.sheep_box_size / GRID
     chosen = np.asarray(cells)[rng.integers(0, len(cells), size=n_sheep)]

@@ -64,12 +64,16 @@ def jitter(u0, u1, eta, unit_noise):
 
 
 @njit
-def sheep_step(prm, iprm, x, y, vx, vy, bx, by, ox, oy, us, nx, ny, nvx, nvy):
+def sheep_step(prm, iprm, x, y, vx, vy, bx, by, grid, us, nx, ny, nvx, nvy, d2s):
     """Eq. 2 for every sheep: F = W_v F_v + W_Lambda F_coh + W_pi_beta F_dog + W_pi_pi F_avoid
-    + W_e F_eps + W_pi_o F_obs; the sheep steps S_pi along unit(F)."""
+    + W_e F_eps + W_pi_o F_obs; the sheep steps S_pi along unit(F).
+
+    ``grid`` is the obstacle cell list of :func:`shepherding.engine.grid.build_grid` (cell = R^a_pi_o);
+    ``d2s`` (N,) is scratch for squared distances.
+    """
     n = x.shape[0]
     n_dogs = bx.shape[0]
-    n_obs = ox.shape[0]
+    gx0, gy0, ncx, ncy, gstart, gxs, gys = grid
     zero = fconst(prm[F_K], 0.0)
     k = prm[F_K]
     rs2 = prm[F_R_S] * prm[F_R_S]
@@ -98,25 +102,21 @@ def sheep_step(prm, iprm, x, y, vx, vy, bx, by, ox, oy, us, nx, ny, nvx, nvy):
             dx = x[j] - xi
             dy = y[j] - yi
             d2 = dx * dx + dy * dy
+            d2s[j] = d2
             inr = d2 < rs2
             sx += dx if inr else zero
             sy += dy if inr else zero
             close += fconst(zero, 1.0) if d2 < ra2 else zero
         cohx, cohy = unit(sx, sy)
-        # Collision avoidance with M2 (rare: only when a neighbour is inside R^a_pi_pi).
+        # Collision avoidance with M2 (only when a neighbour is inside R^a_pi_pi).
         avx = zero
         avy = zero
         if close > fconst(zero, 1.5):  # the sheep itself always counts once
             for j in range(n):
-                if j == i:
-                    continue
-                dx = xi - x[j]
-                dy = yi - y[j]
-                d2 = dx * dx + dy * dy
-                if d2 < ra2:
-                    d = math.sqrt(d2)
-                    w = math.exp(-k * d / ra)
-                    ux, uy = unit(dx, dy)
+                d2 = d2s[j]
+                if d2 < ra2 and j != i:
+                    w = math.exp(-k * math.sqrt(d2) / ra)
+                    ux, uy = unit(xi - x[j], yi - y[j])
                     avx += w * ux
                     avy += w * uy
             norm = sqrt_n if m2_total else math.sqrt(close - fconst(zero, 1.0))
@@ -137,15 +137,21 @@ def sheep_step(prm, iprm, x, y, vx, vy, bx, by, ox, oy, us, nx, ny, nvx, nvy):
         # Obstacles: M1(s = S_pi, d, 0, R^a_pi_o), measured to the centre.
         obx = zero
         oby = zero
-        for q in range(n_obs):
-            dx = xi - ox[q]
-            dy = yi - oy[q]
-            d2 = dx * dx + dy * dy
-            if d2 < rpo2:
-                w = s_pi * math.exp(-k * math.sqrt(d2) / rpo)
-                ux, uy = unit(dx, dy)
-                obx += w * ux
-                oby += w * uy
+        if ncx > 0:
+            cx = int(math.floor((xi - gx0) / rpo))
+            cy = int(math.floor((yi - gy0) / rpo))
+            for gy_ in range(max(cy - 1, 0), min(cy + 2, ncy)):
+                for gx_ in range(max(cx - 1, 0), min(cx + 2, ncx)):
+                    c = gx_ + ncx * gy_
+                    for q in range(gstart[c], gstart[c + 1]):
+                        dx = xi - gxs[q]
+                        dy = yi - gys[q]
+                        d2 = dx * dx + dy * dy
+                        if d2 < rpo2:
+                            w = s_pi * math.exp(-k * math.sqrt(d2) / rpo)
+                            ux, uy = unit(dx, dy)
+                            obx += w * ux
+                            oby += w * uy
         jx, jy = jitter(us[i, 0], us[i, 1], eta, unit_noise)
         fx = w_v * vx[i] + w_l * cohx + w_pb * dgx + w_pp * avx + w_e * jx + w_po * obx
         fy = w_v * vy[i] + w_l * cohy + w_pb * dgy + w_pp * avy + w_e * jy + w_po * oby
