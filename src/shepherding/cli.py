@@ -95,7 +95,24 @@ def build_scenario(model, sheep, dogs, speed_ratio, pattern, cells, density, max
         dog_start=dog_start,
     )
     changes.update(parse_sets(sets))
-    return Scenario().replace(**changes)
+    try:
+        return Scenario().replace(**changes)
+    except ValueError as e:
+        field = str(e).split("=", 1)[0].split(" ", 1)[0]
+        hint = OPTION_OF_FIELD.get(field, "'--set'" if "." in field else None)
+        raise click.BadParameter(str(e), param_hint=hint) from None
+
+
+OPTION_OF_FIELD = {
+    "model": "'--model'",
+    "n_sheep": "'--sheep'",
+    "n_dogs": "'--dogs'",
+    "speed_ratio": "'--speed-ratio'",
+    "pattern": "'--pattern' / '--cells'",
+    "density": "'--density'",
+    "max_steps": "'--max-steps'",
+    "dog_start": "'--dog-start'",
+}
 
 
 @app.command()

@@ -2,10 +2,37 @@
 
 from __future__ import annotations
 
+import hashlib
+import os
+from pathlib import Path
+
 import numba as nb
 import numpy as np
 from numba import types
 from numba.extending import overload
+
+_PACKAGE = Path(__file__).resolve().parent.parent
+
+
+def _source_hash() -> str:
+    """Hash of every kernel source file: Numba's cache only watches the file of each function, not
+    the files it calls into, so a cache directory per source version keeps edits from being masked."""
+    h = hashlib.sha1()
+    for sub in ("engine", "models"):
+        for path in sorted((_PACKAGE / sub).glob("*.py")):
+            h.update(path.name.encode())
+            h.update(path.read_bytes())
+    return h.hexdigest()[:12]
+
+
+def _cache_dir() -> str:
+    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(Path.home(), ".cache"), "shepherding", "numba"
+    )
+    return os.path.join(base, _source_hash())
+
+
+nb.config.CACHE_DIR = _cache_dir()
 
 # fastmath lets LLVM vectorise the masked reductions of the sheep-sheep loop; error_model="numpy" keeps
 # divisions free of Python's ZeroDivisionError checks (and branches).

@@ -64,12 +64,21 @@ def nearest_centre(x, y, i, n_nb, d2):
     for j in range(n):
         d2[j] = (x[j] - x[i]) ** 2 + (y[j] - y[i]) ** 2
     d2[i] = np.inf
-    order = np.argsort(d2, kind="mergesort")
+    # The n smallest distances, ties broken by index like a stable argsort, in O(N) via quickselect.
+    kth = np.partition(d2, n_nb - 1)[n_nb - 1]
     lx = fconst(x[0], 0.0)
     ly = fconst(x[0], 0.0)
-    for r in range(n_nb):
-        lx += x[order[r]]
-        ly += y[order[r]]
+    taken = 0
+    for j in range(n):
+        if d2[j] < kth:
+            lx += x[j]
+            ly += y[j]
+            taken += 1
+    for j in range(n):
+        if taken < n_nb and d2[j] == kth:
+            lx += x[j]
+            ly += y[j]
+            taken += 1
     inv = fconst(x[0], 1.0) / fconst(x[0], n_nb)
     return lx * inv, ly * inv
 
