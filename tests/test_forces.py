@@ -13,9 +13,10 @@ import math
 import numpy as np
 import pytest
 
-from helpers import one_step, unit
 from shepherding import DogParams, Scenario, SheepParams, StrombomParams, Switches
 from shepherding.engine.layout import role_name
+
+from helpers import one_step, unit
 
 E = math.exp
 ZERO_WEIGHTS = dict(w_cohesion=0.0, w_avoidance=0.0, w_dog=0.0, w_obstacle=0.0, w_inertia=0.0, w_jitter=0.0)

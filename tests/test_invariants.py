@@ -6,12 +6,13 @@ import math
 
 import numpy as np
 import pytest
-from helpers import kernel_steps, make_draws
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from shepherding import DispersionParams, Scenario, SheepParams, Switches, simulate
 from shepherding.engine.reference import EnvState
+
+from helpers import kernel_steps, make_draws
 
 SETTINGS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 

@@ -9,9 +9,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from helpers import kernel_steps, make_draws, reference_steps
 from shepherding import Scenario, StrombomParams, Switches
 from shepherding.engine.reference import EnvState
+
+from helpers import kernel_steps, make_draws, reference_steps
 
 ELFIQI_SWITCHES: dict[str, dict] = {
     "paper": {},

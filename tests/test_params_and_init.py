@@ -61,7 +61,12 @@ def test_paper_defaults():
     assert sc.switches.obstacle_density_reading == "area"
     st = StrombomParams()
     assert (st.interaction_range, st.w_repulsion, st.w_attraction, st.w_shepherd, st.w_inertia, st.w_noise) == (
-        2, 2, 1.05, 1, 0.5, 0.3
+        2,
+        2,
+        1.05,
+        1,
+        0.5,
+        0.3,
     )
     assert Scenario(n_sheep=30).strombom_neighbours == 15
     assert Scenario(n_sheep=30, strombom=StrombomParams(neighbour_fraction=0.75)).strombom_neighbours == 22
@@ -76,7 +81,14 @@ def test_replace_with_dotted_names():
 
 @pytest.mark.parametrize(
     ("density", "reading", "count"),
-    [(0.0, "count", 0), (0.002, "count", 5), (0.1, "count", 250), (0.018, "count", 45), (0.1, "area", 79), (0.01, "area", 7)],
+    [
+        (0.0, "count", 0),
+        (0.002, "count", 5),
+        (0.1, "count", 250),
+        (0.018, "count", 45),
+        (0.1, "area", 79),
+        (0.01, "area", 7),
+    ],
 )
 def test_obstacle_counts(density, reading, count):
     assert obstacle_count(density, reading, ArenaParams()) == count
@@ -163,3 +175,21 @@ def test_seeds_validation():
         simulate(Scenario(), seeds=[1], dtype="float16")
     with pytest.raises(ValueError, match="pair them"):
         simulate([Scenario(), Scenario()], seeds=[1])
+
+
+def test_dispersion_index_by_hand_and_against_numpy():
+    from shepherding.engine.dispersion import dispersion_from_centres, dispersion_numpy
+
+    # quadrats of radius 1 at (0,0) and (10,10) hold 2 and 1 sheep: mean 1.5, variance 0.25, I = 1/6
+    x, y = np.array([0.0, 0.5, 10.0]), np.array([0.0, 0.0, 10.0])
+    assert dispersion_from_centres(x, y, np.array([0.0, 10.0]), np.array([0.0, 10.0]), 1.0) == pytest.approx(1 / 6)
+    rng = np.random.default_rng(4)
+    pos, centres = rng.uniform(0, 10, (100, 2)), rng.uniform(0, 10, (100, 2))
+    got = dispersion_from_centres(pos[:, 0], pos[:, 1], centres[:, 0], centres[:, 1], 3.0)
+    assert got == pytest.approx(dispersion_numpy(pos, centres, 3.0), rel=1e-12)
+    assert math.isnan(dispersion_from_centres(x, y, np.array([50.0]), np.array([50.0]), 1.0))
+
+
+def test_infinite_values_rejected():
+    with pytest.raises(ValueError, match=r"arena\.goal_x=inf"):
+        ArenaParams(goal_x=math.inf)

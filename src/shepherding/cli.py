@@ -149,6 +149,10 @@ def _run_with_progress(scenario, seeds: list[int], dtype: str, threads: int | No
     from shepherding.simulate import simulate
 
     console = Console(stderr=True)
+    from shepherding.engine.jit import kernels_cached
+
+    if not kernels_cached() and not quiet:
+        console.print("[dim]compiling the kernels (first run only, about a minute)...[/dim]")
     chunk = max(8, min(256, len(seeds) // 10 or 8))
     parts = []
     columns = [

@@ -60,10 +60,10 @@ def _range_text(lo: float, hi: float, lo_open: bool) -> str:
 
 
 def check_number(name: str, value: Any, lo: float, hi: float = INF, lo_open: bool = False) -> None:
-    """Raise ``ValueError`` unless ``value`` is a finite-or-inf real number inside the range."""
+    """Raise ``ValueError`` unless ``value`` is a finite real number inside the range."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ValueError(f"{name}={value!r} is not a number; allowed range {_range_text(lo, hi, lo_open)}")
-    if math.isnan(value) or value < lo or value > hi or (lo_open and value == lo):
+    if not math.isfinite(value) or value < lo or value > hi or (lo_open and value == lo):
         raise ValueError(f"{name}={value!r} is out of range; allowed range {_range_text(lo, hi, lo_open)}")
 
 

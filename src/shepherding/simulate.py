@@ -181,10 +181,4 @@ def _simulate_group(
     )
 
 
-def expected_samples(scenario: Scenario) -> int:
-    """How many dispersion samples a run of full length records."""
-    e = scenario.dispersion.every
-    return scenario.max_steps // e + 1 if e > 0 else 0
-
-
-__all__ = ["InitialState", "expected_samples", "initial_batch", "initial_state", "simulate"]
+__all__ = ["InitialState", "initial_batch", "initial_state", "simulate"]

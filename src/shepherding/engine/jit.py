@@ -34,6 +34,12 @@ def _cache_dir() -> str:
 
 nb.config.CACHE_DIR = _cache_dir()
 
+
+def kernels_cached() -> bool:
+    """Whether compiled kernels for this source version are already on disk."""
+    return any(Path(nb.config.CACHE_DIR).rglob("*.nbi"))
+
+
 # fastmath lets LLVM vectorise the masked reductions of the sheep-sheep loop; error_model="numpy" keeps
 # divisions free of Python's ZeroDivisionError checks (and branches).
 JIT = dict(cache=True, fastmath=True, error_model="numpy", nogil=True)

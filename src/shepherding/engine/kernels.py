@@ -145,8 +145,6 @@ def run_env(e, prm, iprm, x, y, vx, vy, bx, by, ox, oy, rng_dyn, rng_disp,
             n_disp += 1
         count = _in_goal(xe, ye, gx, gy, gr)
         done = count == n
-    if t == 0:
-        count = _in_goal(xe, ye, gx, gy, gr)
     steps[e] = t
     success[e] = done
     in_goal[e] = count

@@ -6,7 +6,6 @@ Float parameters go into ``prm[B, N_FLOAT]`` (the kernel's float type), integer 
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -104,7 +103,6 @@ def _floats(sc: Scenario) -> np.ndarray:
     f[F_ST_STALL] = st.stall_factor * st.interaction_range
     f[F_ST_STALLV] = st.stall_speed
     f[F_DQ_R] = sc.dispersion.quadrat_radius
-    assert math.isfinite(f.sum())
     return f
 
 
