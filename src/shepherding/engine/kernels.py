@@ -37,7 +37,7 @@ def step_env(prm, iprm, x, y, vx, vy, bx, by, ox, oy, grid, us, ud, ug, scr, isc
     """Advance one environment by one synchronous step, in place (SPEC §3.9 steps 1-6).
 
     ``grid`` is the obstacles' cell list (:func:`build_grid`); ``scr`` (7, max(N, M)) float and
-    ``iscr`` (M,) int are scratch; ``tx, ty, mode, chased`` (M,) receive each dog's target, mode and
+    ``iscr`` (max(N, M),) int are scratch; ``tx, ty, mode, chased`` (M,) receive each dog's target, mode and
     chased sheep for this step.
     """
     n = x.shape[0]
@@ -46,7 +46,7 @@ def step_env(prm, iprm, x, y, vx, vy, bx, by, ox, oy, grid, us, ud, ug, scr, isc
     nbx, nby = scr[4, :n_dogs], scr[5, :n_dogs]
     d2 = scr[6, :n]
     if iprm[I_MODEL] == MODEL_ELFIQI:
-        elfiqi.sheep_step(prm, iprm, x, y, vx, vy, bx, by, grid, us, nx, ny, nvx, nvy, d2)
+        elfiqi.sheep_step(prm, iprm, x, y, vx, vy, bx, by, grid, us, nx, ny, nvx, nvy, d2, iscr)
     else:
         strombom.sheep_step(prm, iprm, x, y, vx, vy, bx, by, ox, oy, us, ug, nx, ny, nvx, nvy, d2)
     cx, cy, far, max_dist = flock_stats(x, y)
@@ -87,7 +87,7 @@ def run_env(e, prm, iprm, x, y, vx, vy, bx, by, ox, oy, rng_dyn, rng_disp,
     width = max(n, n_dogs)
     scr = np.empty((7, width), dtype=x.dtype)
     grid = build_grid(oxe, oye, p[F_R_PO])
-    iscr = np.zeros(n_dogs, dtype=np.int64)
+    iscr = np.zeros(max(n, n_dogs), dtype=np.int64)
     out = np.zeros(n, dtype=np.bool_)
     tx = np.empty(n_dogs, dtype=x.dtype)
     ty = np.empty(n_dogs, dtype=x.dtype)
@@ -168,7 +168,7 @@ def step_batch(prm, iprm, x, y, vx, vy, bx, by, ox, oy, us, ud, ug, tx, ty, mode
     n = x.shape[1]
     n_dogs = bx.shape[1]
     scr = np.empty((7, max(n, n_dogs)), dtype=x.dtype)
-    iscr = np.zeros(n_dogs, dtype=np.int64)
+    iscr = np.zeros(max(n, n_dogs), dtype=np.int64)
     out = np.zeros(n, dtype=np.bool_)
     chased = np.zeros(n_dogs, dtype=np.int64)
     for e in range(x.shape[0]):

@@ -64,12 +64,12 @@ def jitter(u0, u1, eta, unit_noise):
 
 
 @njit
-def sheep_step(prm, iprm, x, y, vx, vy, bx, by, grid, us, nx, ny, nvx, nvy, d2s):
+def sheep_step(prm, iprm, x, y, vx, vy, bx, by, grid, us, nx, ny, nvx, nvy, d2s, close_idx):
     """Eq. 2 for every sheep: F = W_v F_v + W_Lambda F_coh + W_pi_beta F_dog + W_pi_pi F_avoid
     + W_e F_eps + W_pi_o F_obs; the sheep steps S_pi along unit(F).
 
     ``grid`` is the obstacle cell list of :func:`shepherding.engine.grid.build_grid` (cell = R^a_pi_o);
-    ``d2s`` (N,) is scratch for squared distances.
+    ``d2s`` (N,) float and ``close_idx`` (N,) int are scratch.
     """
     n = x.shape[0]
     n_dogs = bx.shape[0]
@@ -112,13 +112,19 @@ def sheep_step(prm, iprm, x, y, vx, vy, bx, by, grid, us, nx, ny, nvx, nvy, d2s)
         avx = zero
         avy = zero
         if close > fconst(zero, 1.5):  # the sheep itself always counts once
+            # Gather the few close neighbours first: a masked loop with exp inside gets if-converted
+            # by the vectoriser into an exp for every sheep.
+            n_close = 0
             for j in range(n):
-                d2 = d2s[j]
-                if d2 < ra2 and j != i:
-                    w = math.exp(-k * math.sqrt(d2) / ra)
-                    ux, uy = unit(xi - x[j], yi - y[j])
-                    avx += w * ux
-                    avy += w * uy
+                if d2s[j] < ra2 and j != i:
+                    close_idx[n_close] = j
+                    n_close += 1
+            for c in range(n_close):
+                j = close_idx[c]
+                w = math.exp(-k * math.sqrt(d2s[j]) / ra)
+                ux, uy = unit(xi - x[j], yi - y[j])
+                avx += w * ux
+                avy += w * uy
             norm = sqrt_n if m2_total else math.sqrt(close - fconst(zero, 1.0))
             avx /= norm
             avy /= norm
