@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 from typing import Any
 
@@ -134,6 +135,111 @@ def run(seeds, seed, dtype, threads, as_json, **scenario_kw) -> None:
     _print_summary(scenario, results)
 
 
+@app.command()
+@click.argument("experiment_name", metavar="EXPERIMENT|FILE.toml")
+@click.option(
+    "--scale",
+    type=click.Choice(["quick", "paper"]),
+    default="paper",
+    show_default=True,
+    help="For exp0/exp1/exp2: the paper's full design or a quick version of it.",
+)
+@click.option(
+    "--out", "out", required=True, type=click.Path(file_okay=False), help="Output folder (the results store)."
+)
+@click.option("--workers", type=click.IntRange(min=1), default=None, help="Worker processes (default: all cores).")
+@click.option(
+    "--dask",
+    default=None,
+    metavar="local|tcp://HOST:PORT",
+    help="Run on a Dask LocalCluster ('local') or an existing scheduler.",
+)
+@click.option("--chunk-size", type=click.IntRange(min=1), default=None, help="Runs per chunk (default: automatic).")
+def sweep(experiment_name, scale, out, workers, dask, chunk_size) -> None:
+    """Run an experiment (exp0, exp1, exp2 or a TOML file) into a resumable results store."""
+    from shepherding.experiments.sweep import run_sweep
+
+    spec = load_experiment(experiment_name, scale)
+    summary = run_sweep(spec, out, workers=workers, dask=dask, chunk_size=chunk_size,
+                        progress=_SweepProgress.current, on_start=_SweepProgress.start)  # fmt: skip
+    _SweepProgress.stop()
+    print(
+        f"{spec.name}: {summary.skipped + summary.done}/{summary.total} runs stored in {out} "
+        f"({summary.done} this session in {summary.wall_time:.1f} s, {summary.skipped} already there, "
+        f"{summary.errors} errors)"
+    )
+
+
+def load_experiment(name: str, scale: str):
+    from shepherding.experiments import experiment, load_toml
+
+    if name.endswith(".toml") or os.path.exists(name):
+        return load_toml(name)
+    return experiment(name, scale)
+
+
+class _SweepProgress:
+    """A rich progress bar (done/total, runs/s, ETA) on a terminal; a line every 10 s elsewhere."""
+
+    bar = None
+    task = None
+    total = 0
+    skipped = 0
+    started = 0.0
+    last_line = 0.0
+
+    @classmethod
+    def start(cls, total: int, skipped: int) -> None:
+        import time
+
+        from rich.console import Console
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+        cls.total, cls.skipped, cls.started, cls.last_line = total, skipped, time.perf_counter(), 0.0
+        console = Console(stderr=True)
+        if skipped:
+            console.print(f"resuming: {skipped}/{total} runs already stored")
+        if console.is_terminal:
+            cls.bar = Progress(
+                TextColumn("runs"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[rate]}"),
+                TextColumn("ETA"), TimeRemainingColumn(), console=console,
+            )  # fmt: skip
+            cls.bar.start()
+            cls.task = cls.bar.add_task("runs", total=total, completed=skipped, rate="")
+
+    @classmethod
+    def current(cls, done: int, errors: int) -> None:
+        import time
+
+        elapsed = time.perf_counter() - cls.started
+        rate = done / elapsed if elapsed > 0 else 0.0
+        remaining = cls.total - cls.skipped - done
+        if cls.bar is not None:
+            text = f"{rate:.1f} runs/s" + (f", {errors} errors" if errors else "")
+            cls.bar.update(cls.task, completed=cls.skipped + done, rate=text)
+        elif elapsed - cls.last_line >= 10 or remaining == 0:
+            from shepherding.experiments.sweep import eta_text, log
+
+            cls.last_line = elapsed
+            eta = eta_text(remaining / rate) if rate > 0 else "?"
+            log(f"{cls.skipped + done}/{cls.total} runs, {rate:.1f} runs/s, ETA {eta}, {errors} errors")
+
+    @classmethod
+    def stop(cls) -> None:
+        if cls.bar is not None:
+            cls.bar.stop()
+            cls.bar = None
+
+
+@app.command()
+@click.argument("folder", type=click.Path(exists=True, file_okay=False))
+def status(folder) -> None:
+    """Progress of a results store: done/total, failures, errors and an ETA."""
+    from shepherding.experiments.status import store_status
+
+    print(store_status(folder))
+
+
 def _run_with_progress(scenario, seeds: list[int], dtype: str, threads: int | None, quiet: bool):
     from rich.console import Console
     from rich.progress import (
@@ -211,7 +317,7 @@ def main(argv: list[str] | None = None) -> int:
     except click.ClickException as e:
         print(f"shepherding: error: {e.format_message()}", file=sys.stderr)
         return 2
-    except ValueError as e:
+    except ValueError as e:  # includes invalid experiment files and store conflicts
         print(f"shepherding: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

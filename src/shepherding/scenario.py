@@ -124,6 +124,10 @@ class Scenario:
                 nested.setdefault(group, {})[name] = value
             else:
                 flat[key] = value
+        known_fields = {f.name for f in dataclasses.fields(self)}
+        for key in flat:
+            if key not in known_fields:
+                raise ValueError(f"{key} is not a parameter; known: {', '.join(sorted(known_fields))}")
         for group, values in nested.items():
             current = getattr(self, group, None)
             if not dataclasses.is_dataclass(current):

@@ -1,0 +1,282 @@
+"""Experiment definitions: a base scenario, axes to sweep, named variants, replicates, a step cap.
+
+An experiment expands to runs: every variant x every combination of axis values x every replicate.
+Each run's ID and seed come from a stable hash of (experiment name, every parameter value, replicate),
+so a rerun, a resume or another machine produces the same runs.
+
+TOML form (``shepherding sweep FILE.toml``)::
+
+    [experiment]
+    name = "ratio-sweep"            # required; part of every run's identity
+    description = "..."             # optional
+    replicates = 30                 # runs per condition
+    max_steps = 2000                # optional: the step cap (else the base's)
+
+    [base]                          # any Scenario field; groups as tables or dotted keys
+    model = "elfiqi"
+    n_sheep = 100
+    [base.switches]
+    decay_k = 1.0
+
+    [axes]                          # the cartesian product of these values
+    speed_ratio = {start = 1.0, stop = 3.0, step = 0.5}   # inclusive range
+    pattern = ["P1", "P2"]
+    "switches.decay_k" = [1.0, 2.0]
+
+    [[variants]]                    # optional named bundles of settings, crossed with the axes
+    name = "proposed"
+    model = "elfiqi"
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import itertools
+import json
+import math
+import tomllib
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from shepherding.scenario import Scenario
+
+
+class ExperimentError(ValueError):
+    """An invalid experiment definition; the message names the file and the key."""
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of an experiment."""
+
+    run_id: str
+    seed: int
+    replicate: int
+    variant: str
+    condition: tuple[tuple[str, Any], ...]  # the axis values of this run
+    scenario: Scenario
+
+
+@dataclass(frozen=True)
+class ExperimentSpec:
+    """A grid of runs. ``base`` and each variant map Scenario field names (dotted for nested groups,
+    e.g. ``switches.decay_k``) to values; ``axes`` is a sequence of (name, values)."""
+
+    name: str
+    base: Mapping[str, Any] = field(default_factory=dict)
+    axes: tuple[tuple[str, tuple[Any, ...]], ...] = ()
+    variants: tuple[tuple[str, Mapping[str, Any]], ...] = ()
+    replicates: int = 30
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "axes", tuple((k, tuple(v)) for k, v in self.axes))
+        object.__setattr__(self, "variants", tuple((n, dict(v)) for n, v in self.variants))
+        object.__setattr__(self, "base", dict(self.base))
+
+    @property
+    def n_conditions(self) -> int:
+        return max(1, len(self.variants)) * math.prod(len(v) for _, v in self.axes)
+
+    @property
+    def n_runs(self) -> int:
+        return self.n_conditions * self.replicates
+
+    def conditions(self) -> Iterator[tuple[str, tuple[tuple[str, Any], ...], dict[str, Any]]]:
+        """(variant name, axis values, full settings) of every condition, in a fixed order."""
+        variants = self.variants or (("", {}),)
+        names = [k for k, _ in self.axes]
+        for vname, vsettings in variants:
+            for values in itertools.product(*(v for _, v in self.axes)):
+                condition = tuple(zip(names, values, strict=True))
+                yield vname, condition, {**self.base, **vsettings, **dict(condition)}
+
+    def runs(self) -> Iterator[RunSpec]:
+        for vname, condition, settings in self.conditions():
+            scenario = build(settings)
+            params = canonical_params(scenario)
+            for r in range(self.replicates):
+                run_id, seed = run_identity(self.name, params, r)
+                yield RunSpec(run_id, seed, r, vname, condition, scenario)
+
+    def validate(self, source: str = "experiment") -> None:
+        """Check every setting before anything runs; raise ExperimentError naming source and key."""
+        if not isinstance(self.name, str) or not self.name:
+            raise ExperimentError(f"{source}: key 'experiment.name': a non-empty string is required")
+        if isinstance(self.replicates, bool) or not isinstance(self.replicates, int) or self.replicates < 1:
+            raise ExperimentError(f"{source}: key 'experiment.replicates': {self.replicates!r} is not an integer >= 1")
+        _check_settings(source, "base", self.base, {})
+        for vname, vsettings in self.variants:
+            _check_settings(source, f"variants.{vname}", vsettings, self.base)
+        for key, values in self.axes:
+            if not values:
+                raise ExperimentError(f"{source}: key 'axes.{key}': the axis has no values")
+            for value in values:
+                _check_settings(source, f"axes.{key}", {key: value}, self.base)
+        for _, _, settings in self.conditions():  # combinations (e.g. Strömbom with several dogs)
+            try:
+                build(settings)
+            except ValueError as e:
+                raise ExperimentError(f"{source}: combination {_short(settings, self.base)}: {e}") from None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "description": self.description,
+            "replicates": self.replicates,
+            "base": _jsonable(self.base),
+            "axes": [[k, _jsonable(list(v))] for k, v in self.axes],
+            "variants": [[n, _jsonable(v)] for n, v in self.variants],
+        }
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> ExperimentSpec:
+        return cls(
+            name=d["name"],
+            description=d.get("description", ""),
+            replicates=d["replicates"],
+            base=d.get("base", {}),
+            axes=tuple((k, tuple(v)) for k, v in d.get("axes", [])),
+            variants=tuple((n, v) for n, v in d.get("variants", [])),
+        )
+
+    def replace(self, **changes: Any) -> ExperimentSpec:
+        return dataclasses.replace(self, **changes)
+
+
+def build(settings: Mapping[str, Any]) -> Scenario:
+    """A Scenario from flat settings (dotted names for nested groups)."""
+    values = dict(settings)
+    if isinstance(values.get("pattern"), list):
+        values["pattern"] = tuple(values["pattern"])
+    return Scenario().replace(**values)
+
+
+def canonical_params(scenario: Scenario) -> str:
+    """Every parameter of a scenario as canonical JSON (the input of a run's identity)."""
+    return json.dumps(scenario.to_dict(), sort_keys=True, separators=(",", ":"), default=str)
+
+
+def run_identity(experiment: str, params: str, replicate: int) -> tuple[str, int]:
+    """(run ID, seed) from a SHA-256 of the experiment name, the parameters and the replicate."""
+    digest = hashlib.sha256(f"{experiment}\n{params}\n{replicate}".encode()).digest()
+    return digest[:8].hex(), int.from_bytes(digest[8:16], "little") >> 1
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    return value
+
+
+def _short(settings: Mapping[str, Any], base: Mapping[str, Any]) -> str:
+    diff = {k: v for k, v in settings.items() if base.get(k, object()) != v}
+    return ", ".join(f"{k}={v!r}" for k, v in diff.items()) or "base"
+
+
+def _check_settings(source: str, where: str, settings: Mapping[str, Any], base: Mapping[str, Any]) -> None:
+    for key, value in settings.items():
+        try:
+            build({**base, key: value})
+        except ValueError as e:
+            raise ExperimentError(f"{source}: key '{where}' -> '{key}': {e}") from None
+        except TypeError as e:  # e.g. a table where a number belongs
+            raise ExperimentError(f"{source}: key '{where}' -> '{key}': wrong type: {e}") from None
+
+
+# --- TOML -------------------------------------------------------------------------------------------
+
+_EXPERIMENT_KEYS = {"name", "description", "replicates", "max_steps"}
+_TOP_KEYS = {"experiment", "base", "axes", "variants"}
+
+
+def _flatten(table: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in table.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(_flatten(value, name + "."))
+        else:
+            out[name] = value
+    return out
+
+
+def _axis_values(source: str, key: str, spec: Any) -> tuple[Any, ...]:
+    if isinstance(spec, list):
+        return tuple(spec)
+    if isinstance(spec, dict):
+        unknown = set(spec) - {"start", "stop", "step"}
+        if unknown or not {"start", "stop", "step"} <= set(spec):
+            raise ExperimentError(f"{source}: key 'axes.{key}': a range needs exactly start, stop and step")
+        start, stop, step = spec["start"], spec["stop"], spec["step"]
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (start, stop, step)) or step <= 0:
+            raise ExperimentError(f"{source}: key 'axes.{key}': start, stop and step must be numbers, step > 0")
+        n = int(math.floor((stop - start) / step + 1e-9)) + 1
+        if n < 1:
+            raise ExperimentError(f"{source}: key 'axes.{key}': the range is empty")
+        values = [start + i * step for i in range(n)]
+        if all(isinstance(v, int) for v in (start, stop, step)):
+            return tuple(int(v) for v in values)
+        return tuple(round(v, 12) for v in values)
+    raise ExperimentError(f"{source}: key 'axes.{key}': expected a list of values or {{start, stop, step}}")
+
+
+def load_toml(path: str | Path) -> ExperimentSpec:
+    """Read and validate an experiment file; every problem is an ExperimentError naming file and key."""
+    path = Path(path)
+    source = str(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ExperimentError(f"{source}: no such file") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ExperimentError(f"{source}: invalid TOML: {e}") from None
+    for key in data:
+        if key not in _TOP_KEYS:
+            raise ExperimentError(f"{source}: key '{key}': unknown table; expected {', '.join(sorted(_TOP_KEYS))}")
+    exp = data.get("experiment")
+    if not isinstance(exp, dict):
+        raise ExperimentError(f"{source}: key 'experiment': a [experiment] table with a name is required")
+    for key in exp:
+        if key not in _EXPERIMENT_KEYS:
+            raise ExperimentError(
+                f"{source}: key 'experiment.{key}': unknown; expected {', '.join(sorted(_EXPERIMENT_KEYS))}"
+            )
+    for table in ("base", "axes"):
+        if table in data and not isinstance(data[table], dict):
+            raise ExperimentError(f"{source}: key '{table}': expected a table")
+    base = _flatten(data.get("base", {}))
+    if "max_steps" in exp:
+        base["max_steps"] = exp["max_steps"]
+    axes = tuple((k, _axis_values(source, k, v)) for k, v in data.get("axes", {}).items())
+    variants_raw = data.get("variants", [])
+    if not isinstance(variants_raw, list):
+        raise ExperimentError(f"{source}: key 'variants': expected an array of tables [[variants]]")
+    variants = []
+    for i, v in enumerate(variants_raw):
+        if not isinstance(v, dict) or not isinstance(v.get("name"), str):
+            raise ExperimentError(f"{source}: key 'variants[{i}].name': each variant needs a name")
+        settings = _flatten({k: val for k, val in v.items() if k != "name"})
+        variants.append((v["name"], settings))
+    names = [n for n, _ in variants]
+    if len(set(names)) != len(names):
+        raise ExperimentError(f"{source}: key 'variants': variant names must be unique")
+    spec = ExperimentSpec(
+        name=exp.get("name", ""),
+        description=exp.get("description", ""),
+        replicates=exp.get("replicates", 30),
+        base=base,
+        axes=axes,
+        variants=tuple(variants),
+    )
+    spec.validate(source)
+    return spec
+
+
+def axis_names(spec: ExperimentSpec) -> Sequence[str]:
+    return [k for k, _ in spec.axes]
