@@ -36,7 +36,7 @@ from shepherding.models.common import flock_stats
 def step_env(prm, iprm, x, y, vx, vy, bx, by, ox, oy, grid, us, ud, ug, scr, iscr, out, tx, ty, mode, chased):
     """Advance one environment by one synchronous step, in place (SPEC §3.9 steps 1-6).
 
-    ``grid`` is the obstacles' cell list (:func:`build_grid`); ``scr`` (7, max(N, M)) float and
+    ``grid`` is the obstacles' cell list (:func:`build_grid`); ``scr`` (8, max(N, M)) float and
     ``iscr`` (max(N, M),) int are scratch; ``tx, ty, mode, chased`` (M,) receive each dog's target, mode and
     chased sheep for this step.
     """
@@ -48,7 +48,7 @@ def step_env(prm, iprm, x, y, vx, vy, bx, by, ox, oy, grid, us, ud, ug, scr, isc
     if iprm[I_MODEL] == MODEL_ELFIQI:
         elfiqi.sheep_step(prm, iprm, x, y, vx, vy, bx, by, grid, us, nx, ny, nvx, nvy, d2, iscr)
     else:
-        strombom.sheep_step(prm, iprm, x, y, vx, vy, bx, by, ox, oy, us, ug, nx, ny, nvx, nvy, d2)
+        strombom.sheep_step(prm, iprm, x, y, vx, vy, bx, by, ox, oy, us, ug, nx, ny, nvx, nvy, d2, scr[7, :n])
     cx, cy, far, max_dist = flock_stats(x, y)
     if iprm[I_MODEL] == MODEL_ELFIQI:
         elfiqi.dog_targets(prm, iprm, x, y, bx, by, cx, cy, far, out, iscr, tx, ty, mode, chased)
@@ -85,7 +85,7 @@ def run_env(e, prm, iprm, x, y, vx, vy, bx, by, ox, oy, rng_dyn, rng_disp,
     xe, ye, vxe, vye, bxe, bye = x[e], y[e], vx[e], vy[e], bx[e], by[e]
     oxe, oye = ox[e], oy[e]
     width = max(n, n_dogs)
-    scr = np.empty((7, width), dtype=x.dtype)
+    scr = np.empty((8, width), dtype=x.dtype)
     grid = build_grid(oxe, oye, p[F_R_PO])
     iscr = np.zeros(max(n, n_dogs), dtype=np.int64)
     out = np.zeros(n, dtype=np.bool_)
@@ -167,7 +167,7 @@ def step_batch(prm, iprm, x, y, vx, vy, bx, by, ox, oy, us, ud, ug, tx, ty, mode
     the entry point the tests compare with the NumPy reference."""
     n = x.shape[1]
     n_dogs = bx.shape[1]
-    scr = np.empty((7, max(n, n_dogs)), dtype=x.dtype)
+    scr = np.empty((8, max(n, n_dogs)), dtype=x.dtype)
     iscr = np.zeros(max(n, n_dogs), dtype=np.int64)
     out = np.zeros(n, dtype=np.bool_)
     chased = np.zeros(n_dogs, dtype=np.int64)

@@ -58,24 +58,57 @@ def _noise(u):
 
 
 @njit
-def nearest_centre(x, y, i, n_nb, d2):
-    """Mean position of sheep i's n_nb nearest other sheep (ties by index). ``d2`` (N,) is scratch."""
+def kth_smallest(work, k):
+    """The k-th smallest value (0-based) of ``work``, which is reordered in place (quickselect)."""
+    lo = 0
+    hi = work.shape[0] - 1
+    while hi > lo:
+        mid = (lo + hi) // 2
+        # median of three as the pivot
+        a, b, c = work[lo], work[mid], work[hi]
+        pivot = max(min(a, b), min(max(a, b), c))
+        i = lo
+        j = hi
+        while i <= j:
+            while work[i] < pivot:
+                i += 1
+            while work[j] > pivot:
+                j -= 1
+            if i <= j:
+                work[i], work[j] = work[j], work[i]
+                i += 1
+                j -= 1
+        if k <= j:
+            hi = j
+        elif k >= i:
+            lo = i
+        else:
+            return work[k]
+    return work[k]
+
+
+@njit
+def nearest_centre(x, y, i, n_nb, d2, work):
+    """Mean position of sheep i's n_nb nearest other sheep (ties by index, as a stable argsort would
+    break them). ``d2`` and ``work`` (N,) are scratch."""
     n = x.shape[0]
     for j in range(n):
         d2[j] = (x[j] - x[i]) ** 2 + (y[j] - y[i]) ** 2
     d2[i] = np.inf
-    # The n smallest distances, ties broken by index like a stable argsort, in O(N) via quickselect.
-    kth = np.partition(d2, n_nb - 1)[n_nb - 1]
+    work[:] = d2
+    kth = kth_smallest(work, n_nb - 1)  # O(N) and no allocation
     lx = fconst(x[0], 0.0)
     ly = fconst(x[0], 0.0)
     taken = 0
     for j in range(n):
-        if d2[j] < kth:
-            lx += x[j]
-            ly += y[j]
-            taken += 1
-    for j in range(n):
-        if taken < n_nb and d2[j] == kth:
+        inside = d2[j] < kth
+        lx += x[j] if inside else fconst(x[0], 0.0)
+        ly += y[j] if inside else fconst(x[0], 0.0)
+        taken += 1 if inside else 0
+    for j in range(n):  # ties at the k-th distance, by index (usually just the k-th sheep itself)
+        if taken == n_nb:
+            break
+        if d2[j] == kth:
             lx += x[j]
             ly += y[j]
             taken += 1
@@ -101,15 +134,15 @@ def buggy_centre(x, y, i, n_nb, d2):
 
 
 @njit
-def sheep_step(prm, iprm, x, y, vx, vy, bx, by, ox, oy, us, ug, nx, ny, nvx, nvy, d2):
+def sheep_step(prm, iprm, x, y, vx, vy, bx, by, ox, oy, us, ug, nx, ny, nvx, nvy, d2, work):
     if iprm[I_STVAR] == 1:
         _sheep_code(prm, iprm, x, y, vx, vy, bx, by, ox, oy, us, nx, ny, nvx, nvy, d2)
     else:
-        _sheep_true(prm, iprm, x, y, vx, vy, bx, by, us, ug, nx, ny, nvx, nvy, d2)
+        _sheep_true(prm, iprm, x, y, vx, vy, bx, by, us, ug, nx, ny, nvx, nvy, d2, work)
 
 
 @njit
-def _sheep_true(prm, iprm, x, y, vx, vy, bx, by, us, ug, nx, ny, nvx, nvy, d2):
+def _sheep_true(prm, iprm, x, y, vx, vy, bx, by, us, ug, nx, ny, nvx, nvy, d2, work):
     """§2.2: H' = h H + c C + rho_a R_a + rho_s R_s + e eps, step delta along unit(H')."""
     n = x.shape[0]
     zero = fconst(prm[F_ST_RA], 0.0)
@@ -142,7 +175,7 @@ def _sheep_true(prm, iprm, x, y, vx, vy, bx, by, us, ug, nx, ny, nvx, nvy, d2):
             cx = zero
             cy = zero
             if n_nb > 0:
-                lx, ly = nearest_centre(x, y, i, n_nb, d2)
+                lx, ly = nearest_centre(x, y, i, n_nb, d2, work)
                 cx, cy = unit(lx - xi, ly - yi)
             rsx, rsy = unit(qx, qy)
             hx = h * vx[i] + c * cx + rho_a * rax + rho_s * rsx + e * ex
