@@ -108,7 +108,10 @@ def test_paper_definitions_match_spec_section_6():
         ('[experiment]\nname = "x"\nreplicates = 0\n', ["'experiment.replicates'"]),
         ('[experimnt]\nname = "x"\n', ["'experimnt'", "unknown table"]),
         ('[experiment]\nname = "x"\n[axes]\npattern = "P1"\n', ["'axes.pattern'", "list"]),
-        ('[experiment]\nname = "x"\n[base]\nmodel = "strombom"\n[axes]\nn_dogs = [1, 2]\n', ["n_dogs=2", "one shepherd"]),
+        (
+            '[experiment]\nname = "x"\n[base]\nmodel = "strombom"\n[axes]\nn_dogs = [1, 2]\n',
+            ["n_dogs=2", "one shepherd"],
+        ),
     ],
 )
 def test_bad_files_raise_naming_file_and_key(tmp_path, text, words):

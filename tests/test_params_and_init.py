@@ -193,3 +193,14 @@ def test_dispersion_index_by_hand_and_against_numpy():
 def test_infinite_values_rejected():
     with pytest.raises(ValueError, match=r"arena\.goal_x=inf"):
         ArenaParams(goal_x=math.inf)
+
+
+def test_dispersion_quantiles_match_numpy():
+    from shepherding.results import _quantiles_sorted
+
+    rng = np.random.default_rng(5)
+    for n in (1, 2, 7, 201):
+        a = np.sort(rng.random(n))
+        np.testing.assert_allclose(
+            _quantiles_sorted(a, (0.25, 0.5, 0.75, 0.95)), np.quantile(a, [0.25, 0.5, 0.75, 0.95])
+        )

@@ -14,6 +14,18 @@ from shepherding.scenario import Scenario
 DISPERSION_QUANTILES = (0.25, 0.5, 0.75, 0.95)
 
 
+def _quantiles_sorted(a: np.ndarray, qs: tuple[float, ...]) -> list[float]:
+    """numpy.quantile's default (linear) method on sorted data, without its per-call overhead."""
+    last = len(a) - 1
+    out = []
+    for q in qs:
+        pos = q * last
+        lo = int(pos)
+        hi = min(lo + 1, last)
+        out.append(float(a[lo] + (a[hi] - a[lo]) * (pos - lo)))
+    return out
+
+
 @dataclass
 class Trajectory:
     """One recorded run: ``sheep`` (T+1,N,2), ``dogs`` (T+1,M,2), per step ``modes`` (T,M) (0 collect,
@@ -115,13 +127,18 @@ class Results:
         out: dict[str, list[float]] = {"dispersion_mean": [], "dispersion_max": []}
         for q in DISPERSION_QUANTILES:
             out[f"dispersion_q{int(q * 100):02d}"] = []
+        names = [f"dispersion_q{int(q * 100):02d}" for q in DISPERSION_QUANTILES]
         for series in self.dispersion:
             ok = series[np.isfinite(series)] if len(series) else series
-            empty = len(ok) == 0
-            out["dispersion_mean"].append(np.nan if empty else float(ok.mean()))
-            out["dispersion_max"].append(np.nan if empty else float(ok.max()))
-            for q in DISPERSION_QUANTILES:
-                out[f"dispersion_q{int(q * 100):02d}"].append(np.nan if empty else float(np.quantile(ok, q)))
+            if len(ok) == 0:
+                for key in out:
+                    out[key].append(np.nan)
+                continue
+            ok = np.sort(ok)
+            out["dispersion_mean"].append(float(ok.mean()))
+            out["dispersion_max"].append(float(ok[-1]))
+            for name, value in zip(names, _quantiles_sorted(ok, DISPERSION_QUANTILES), strict=True):
+                out[name].append(value)
         return {k: np.asarray(v) for k, v in out.items()}
 
     def records(self) -> list[dict[str, Any]]:

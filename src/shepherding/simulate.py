@@ -10,6 +10,7 @@ from __future__ import annotations
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -50,6 +51,23 @@ def initial_state(scenario: Scenario, seed: int) -> tuple[np.ndarray, np.ndarray
 def initial_batch(scenarios: Sequence[Scenario], seeds: Sequence[int]) -> InitialState:
     parts = [initial_state(sc, s) for sc, s in zip(scenarios, seeds, strict=True)]
     return InitialState(*(np.stack(p) for p in zip(*parts, strict=True)))
+
+
+_COMPILED: set[str] = set()
+
+
+def prepare_kernels(dtype: str = "float64") -> None:
+    """Compile, or load from the cache, the batch kernel without running it.
+
+    Running a parallel kernel starts Numba's thread pool, after which a process may no longer fork
+    safely (GNU OpenMP); compiling alone does not. Sweeps call this before forking their workers.
+    """
+    if dtype in _COMPILED:
+        return
+    sc = Scenario(n_sheep=2, max_steps=1)
+    args, _ = _kernel_args([sc], [0], DTYPES[dtype], record=False)
+    run_batch.compile(tuple(numba.typeof(a) for a in args))
+    _COMPILED.add(dtype)
 
 
 def _as_seeds(seeds: int | Iterable[int]) -> list[int]:
@@ -105,9 +123,39 @@ def simulate(
     return Results.merge(parts, len(seed_list))
 
 
-def _simulate_group(
-    scenarios: list[Scenario], seeds: list[int], dtype: type, record: bool, threads: int | None
-) -> Results:
+class KernelArgs(NamedTuple):
+    """The batch kernel's arguments, in order: parameters, state, streams, outputs, recording buffers."""
+
+    prm: np.ndarray
+    iprm: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    vx: np.ndarray
+    vy: np.ndarray
+    bx: np.ndarray
+    by: np.ndarray
+    ox: np.ndarray
+    oy: np.ndarray
+    rng_dynamics: np.ndarray
+    rng_dispersion: np.ndarray
+    steps: np.ndarray
+    success: np.ndarray
+    in_goal: np.ndarray
+    collect: np.ndarray
+    drive: np.ndarray
+    disp: np.ndarray
+    record: bool
+    rec_sheep: np.ndarray
+    rec_dogs: np.ndarray
+    rec_mode: np.ndarray
+    rec_target: np.ndarray
+    rec_chased: np.ndarray
+
+
+def _kernel_args(
+    scenarios: list[Scenario], seeds: list[int], dtype: type, record: bool
+) -> tuple[KernelArgs, InitialState]:
+    """The kernel's argument arrays for a batch: state, parameters, streams and output buffers."""
     sc0 = scenarios[0]
     b, n, m, k = len(scenarios), sc0.n_sheep, sc0.n_dogs, sc0.n_obstacles
     init = initial_batch(scenarios, seeds)
@@ -136,29 +184,41 @@ def _simulate_group(
     rec_mode = np.zeros((rb, t_rec, m), dtype=np.int8)
     rec_target = np.zeros((rb, t_rec, m, 2), dtype=dtype)
     rec_chased = np.zeros((rb, t_rec, m), dtype=np.int32)
+    args = KernelArgs(
+        prm, iprm, x, y, vx, vy, bx, by, ox, oy, init.rng_dynamics, init.rng_dispersion,
+        steps, success, in_goal, collect, drive, disp,
+        record, rec_sheep, rec_dogs, rec_mode, rec_target, rec_chased,
+    )  # fmt: skip
+    return args, init
+
+
+def _simulate_group(
+    scenarios: list[Scenario], seeds: list[int], dtype: type, record: bool, threads: int | None
+) -> Results:
+    args, init = _kernel_args(scenarios, seeds, dtype, record)
+    steps, success, collect, drive, disp = args.steps, args.success, args.collect, args.drive, args.disp
+    b, n = args.x.shape
+    every = [sc.dispersion.every for sc in scenarios]
     old_threads = numba.get_num_threads()
     if threads is not None:
         numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
     start = time.perf_counter()
     try:
         with numba.parallel_chunksize(1):
-            run_batch(
-                prm, iprm, x, y, vx, vy, bx, by, ox, oy, init.rng_dynamics, init.rng_dispersion,
-                steps, success, in_goal, collect, drive, disp,
-                record, rec_sheep, rec_dogs, rec_mode, rec_target, rec_chased,
-            )  # fmt: skip
+            run_batch(*args)
     finally:
         numba.set_num_threads(old_threads)
     wall = time.perf_counter() - start
+    _COMPILED.add(np.dtype(dtype).name)
     trajectories = None
     if record:
         trajectories = [
             Trajectory(
-                sheep=rec_sheep[e, : steps[e] + 1].astype(np.float64),
-                dogs=rec_dogs[e, : steps[e] + 1].astype(np.float64),
-                modes=rec_mode[e, : steps[e]].copy(),
-                targets=rec_target[e, : steps[e]].astype(np.float64),
-                chased=rec_chased[e, : steps[e]].copy(),
+                sheep=args.rec_sheep[e, : steps[e] + 1].astype(np.float64),
+                dogs=args.rec_dogs[e, : steps[e] + 1].astype(np.float64),
+                modes=args.rec_mode[e, : steps[e]].copy(),
+                targets=args.rec_target[e, : steps[e]].astype(np.float64),
+                chased=args.rec_chased[e, : steps[e]].copy(),
                 obstacles=init.obstacles[e].copy(),
                 seed=seeds[e],
                 success=bool(success[e]),
@@ -172,7 +232,7 @@ def _simulate_group(
         seeds=np.asarray(seeds, dtype=object),
         success=success,
         steps=steps,
-        fraction_in_goal=in_goal / n,
+        fraction_in_goal=args.in_goal / n,
         collect_steps=list(collect),
         drive_steps=list(drive),
         dispersion=[disp[e, : (steps[e] // every[e] + 1)].copy() if every[e] > 0 else np.empty(0) for e in range(b)],

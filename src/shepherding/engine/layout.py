@@ -54,9 +54,11 @@ def pack(scenarios: Sequence[Scenario], dtype: np.dtype) -> tuple[np.ndarray, np
     """Rows of kernel parameters, one per scenario (the scenarios must share a shape key)."""
     prm = np.zeros((len(scenarios), N_FLOAT), dtype=dtype)
     iprm = np.zeros((len(scenarios), N_INT), dtype=np.int64)
+    rows: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # replicates share one Scenario object
     for row, sc in enumerate(scenarios):
-        prm[row] = _floats(sc)
-        iprm[row] = _ints(sc)
+        if id(sc) not in rows:
+            rows[id(sc)] = (_floats(sc), _ints(sc))
+        prm[row], iprm[row] = rows[id(sc)]
     return prm, iprm
 
 

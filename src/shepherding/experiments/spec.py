@@ -104,6 +104,8 @@ class ExperimentSpec:
 
     def validate(self, source: str = "experiment") -> None:
         """Check every setting before anything runs; raise ExperimentError naming source and key."""
+        if self.__dict__.get("_validated"):
+            return
         if not isinstance(self.name, str) or not self.name:
             raise ExperimentError(f"{source}: key 'experiment.name': a non-empty string is required")
         if isinstance(self.replicates, bool) or not isinstance(self.replicates, int) or self.replicates < 1:
@@ -121,6 +123,7 @@ class ExperimentSpec:
                 build(settings)
             except ValueError as e:
                 raise ExperimentError(f"{source}: combination {_short(settings, self.base)}: {e}") from None
+        object.__setattr__(self, "_validated", True)  # immutable, so once is enough
 
     def to_dict(self) -> dict[str, Any]:
         return {

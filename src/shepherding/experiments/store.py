@@ -183,7 +183,7 @@ class Store:
         table = pa.Table.from_pylist(rows, schema=SCHEMA)
         tmp = self.folder / f".{name}.{os.getpid()}.tmp"
         with open(tmp, "wb") as fh:
-            pq.write_table(table, fh, compression="zstd")
+            pq.write_table(table, fh, compression="snappy")
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)

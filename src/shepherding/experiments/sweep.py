@@ -39,31 +39,39 @@ def run_chunk(experiment: str, runs: Sequence[RunSpec], threads: int = 1) -> lis
     """Simulate a chunk of runs (one kernel call when all goes well) and return one row per run."""
     from shepherding.simulate import simulate
 
+    params: dict[int, dict[str, Any]] = {}  # replicates share their Scenario object
     try:
         res = simulate([r.scenario for r in runs], [r.seed for r in runs], threads=threads)
-        return [_row(experiment, r, rec, None) for r, rec in zip(runs, res.records(), strict=True)]
+        return [_row(experiment, r, rec, None, params) for r, rec in zip(runs, res.records(), strict=True)]
     except Exception:
         rows = []
         for r in runs:  # isolate the failing run(s)
             try:
                 rec = simulate(r.scenario, [r.seed], threads=threads).records()[0]
-                rows.append(_row(experiment, r, rec, None))
+                rows.append(_row(experiment, r, rec, None, params))
             except Exception as e:  # stored as data, never aborts the sweep
-                rows.append(_row(experiment, r, None, f"{type(e).__name__}: {e}"))
+                rows.append(_row(experiment, r, None, f"{type(e).__name__}: {e}", params))
         return rows
 
 
-def _row(experiment: str, run: RunSpec, record: dict[str, Any] | None, error: str | None) -> dict[str, Any]:
+def _row(
+    experiment: str,
+    run: RunSpec,
+    record: dict[str, Any] | None,
+    error: str | None,
+    params: dict[int, dict[str, Any]] | None = None,
+) -> dict[str, Any]:
     sc = run.scenario
+    cache = {} if params is None else params
+    if id(sc) not in cache:
+        cache[id(sc)] = {**sc.to_dict(), "pattern": sc.pattern_name, "n_obstacles": sc.n_obstacles}
     row: dict[str, Any] = {
         "run_id": run.run_id,
         "experiment": experiment,
         "variant": run.variant,
         "replicate": run.replicate,
         "seed": run.seed,
-        **sc.to_dict(),
-        "pattern": sc.pattern_name,
-        "n_obstacles": sc.n_obstacles,
+        **cache[id(sc)],
         "error": error,
     }
     if record is not None:
@@ -90,27 +98,33 @@ def make_chunks(runs: Sequence[RunSpec], workers: int, chunk_size: int | None = 
     groups: dict[tuple, list[RunSpec]] = defaultdict(list)
     for r in runs:
         groups[r.scenario.shape_key].append(r)
-    size = chunk_size or max(4, min(128, math.ceil(len(runs) / (8 * max(1, workers)))))
+    size = chunk_size or max(4, min(128, math.ceil(len(runs) / (16 * max(1, workers)))))
     chunks = []
     for group in groups.values():
         n = math.ceil(len(group) / size)
         step = math.ceil(len(group) / n)
         chunks += [group[i : i + step] for i in range(0, len(group), step)]
-    # interleave long and short conditions so that workers finish together
+    # costly conditions first, and small chunks last, so that the workers finish together
     chunks.sort(key=lambda c: -c[0].scenario.max_steps * c[0].scenario.n_sheep * (1 + c[0].scenario.n_dogs))
+    if chunk_size is None:
+        head, tail = chunks[: -2 * workers], chunks[-2 * workers :]
+        chunks = head + [half for c in tail for half in (c[: len(c) // 2], c[len(c) // 2 :]) if half]
     return chunks
 
 
-def _warm_up(runs: Sequence[RunSpec]) -> None:
-    """Compile (or load) the kernels once in the driver so workers find them in the cache."""
-    from shepherding.simulate import simulate
+def _start_method() -> str:
+    """Fork (fast: workers inherit the loaded kernels) unless this process already runs Numba's
+    thread pool, after which forking is unsafe (GNU OpenMP); then spawn."""
+    import multiprocessing as mp
 
-    seen = set()
-    for r in runs:
-        key = r.scenario.model
-        if key not in seen:
-            seen.add(key)
-            simulate(r.scenario.replace(max_steps=1), [0], threads=1)
+    from numba.np.ufunc import parallel
+
+    forced = os.environ.get("SHEPHERDING_START_METHOD")
+    if forced:
+        return forced
+    if "fork" in mp.get_all_start_methods() and sys.platform == "linux" and not parallel._is_initialized:
+        return "fork"
+    return "spawn"
 
 
 # --- execution -----------------------------------------------------------------------------------------
@@ -154,7 +168,9 @@ def run_sweep(
     start = time.perf_counter()
     counter = _Counter(progress)
     if todo:
-        _warm_up(todo)
+        from shepherding.simulate import prepare_kernels
+
+        prepare_kernels()  # compile or load once here, so workers (forked or spawned) find them ready
         chunks = make_chunks(todo, workers, chunk_size)
         if dask is None:
             _run_local(spec.name, chunks, workers, retries, store, counter)
@@ -188,7 +204,7 @@ def _run_local(experiment, chunks, workers, retries, store, counter) -> None:
 
     pending = list(range(len(chunks)))
     attempts = [0] * len(chunks)
-    context = mp.get_context("spawn")  # Numba's thread pool is not fork-safe
+    context = mp.get_context(_start_method())
     while pending:
         with ProcessPoolExecutor(
             max_workers=min(workers, len(pending)), mp_context=context, initializer=_worker_init
