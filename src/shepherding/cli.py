@@ -11,6 +11,7 @@ from typing import Any
 import click
 
 from shepherding.init.patterns import PATTERNS
+from shepherding.profiles import DEFAULT_PROFILE, PROFILES, qualify
 
 
 @click.group(
@@ -43,7 +44,7 @@ def parse_sets(items: tuple[str, ...] | list[str]) -> dict[str, Any]:
         if "=" not in item:
             raise click.BadParameter(f"{item!r} is not KEY=VALUE", param_hint="'--set'")
         key, value = item.split("=", 1)
-        out[key.strip()] = _parse_value(value)
+        out[qualify(key.strip())] = _parse_value(value)
     return out
 
 
@@ -54,6 +55,16 @@ def _parse_cells(text: str) -> tuple[int, ...]:
         raise click.BadParameter(
             f"{text!r} is not a comma-separated list of cells 0..24", param_hint="'--cells'"
         ) from None
+
+
+PROFILE_OPTION = click.option(
+    "--profile", type=click.Choice(list(PROFILES)), default=DEFAULT_PROFILE, show_default=True,
+    help="Reading of the paper: every SPEC §9 switch at once (paper = the published results).",
+)  # fmt: skip
+SET_OPTION = click.option(
+    "--set", "sets", multiple=True, metavar="KEY=VALUE",
+    help="Override a switch or any parameter on top of the profile, e.g. --set decay_k=2 --set dog.r2=5.",
+)  # fmt: skip
 
 
 def scenario_options(f):
@@ -74,18 +85,19 @@ def scenario_options(f):
                      help="Step cap T_max."),
         click.option("--dog-start", type=click.Choice(["auto", "fixed", "box"]), default="auto", show_default=True,
                      help="Dog start: fixed <25,47>, uniform in the dog box, or auto (fixed for one dog)."),
-        click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
-                     help="Override any parameter, e.g. --set switches.decay_k=2 --set dog.r2=5 (repeatable)."),
+        PROFILE_OPTION,
+        SET_OPTION,
     ]  # fmt: skip
     for option in reversed(options):
         f = option(f)
     return f
 
 
-def build_scenario(model, sheep, dogs, speed_ratio, pattern, cells, density, max_steps, dog_start, sets):
+def build_scenario(model, sheep, dogs, speed_ratio, pattern, cells, density, max_steps, dog_start, profile, sets):
     from shepherding.scenario import Scenario
 
     changes: dict[str, Any] = dict(
+        profile=profile,
         model=model,
         n_sheep=sheep,
         n_dogs=dogs,
@@ -93,14 +105,14 @@ def build_scenario(model, sheep, dogs, speed_ratio, pattern, cells, density, max
         pattern=_parse_cells(cells) if cells else pattern.upper(),
         density=density,
         max_steps=max_steps,
-        dog_start=dog_start,
+        **({} if dog_start == "auto" else {"dog_start": dog_start}),  # "auto" lets the profile decide
     )
     changes.update(parse_sets(sets))
     try:
         return Scenario().replace(**changes)
     except ValueError as e:
         field = str(e).split("=", 1)[0].split(" ", 1)[0]
-        hint = OPTION_OF_FIELD.get(field, "'--set'" if "." in field else None)
+        hint = OPTION_OF_FIELD.get(field) or ("'--set'" if sets or "." in field else None)
         raise click.BadParameter(str(e), param_hint=hint) from None
 
 
@@ -113,6 +125,7 @@ OPTION_OF_FIELD = {
     "density": "'--density'",
     "max_steps": "'--max-steps'",
     "dog_start": "'--dog-start'",
+    "profile": "'--profile'",
 }
 
 
@@ -155,11 +168,23 @@ def run(seeds, seed, dtype, threads, as_json, **scenario_kw) -> None:
     help="Run on a Dask LocalCluster ('local') or an existing scheduler.",
 )
 @click.option("--chunk-size", type=click.IntRange(min=1), default=None, help="Runs per chunk (default: automatic).")
-def sweep(experiment_name, scale, out, workers, dask, chunk_size) -> None:
+@click.option(
+    "--profile",
+    type=click.Choice(list(PROFILES)),
+    default=None,
+    help="Reading of the paper (default: the experiment's own, else paper).",
+)
+@SET_OPTION
+def sweep(experiment_name, scale, out, workers, dask, chunk_size, profile, sets) -> None:
     """Run an experiment (exp0, exp1, exp2 or a TOML file) into a resumable results store."""
+    from shepherding.experiments.definitions import with_settings
     from shepherding.experiments.sweep import run_sweep
 
     spec = load_experiment(experiment_name, scale)
+    extra = {**({"profile": profile} if profile else {}), **parse_sets(sets)}
+    if extra:
+        spec = with_settings(spec, extra)
+        spec.validate(experiment_name)
     summary = run_sweep(spec, out, workers=workers, dask=dask, chunk_size=chunk_size,
                         progress=_SweepProgress.current, on_start=_SweepProgress.start)  # fmt: skip
     _SweepProgress.stop()
@@ -229,6 +254,26 @@ class _SweepProgress:
         if cls.bar is not None:
             cls.bar.stop()
             cls.bar = None
+
+
+@app.command()
+@click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="Output folder of the study.")
+@click.option("--seeds", type=click.IntRange(min=1), default=10, show_default=True, help="Pilot seeds per cell.")
+@click.option("--exp1-scale", type=click.Choice(["quick", "paper"]), default="paper", show_default=True)
+@click.option("--workers", type=click.IntRange(min=1), default=None, help="Worker processes (default: all cores).")
+def calibrate(out, seeds, exp1_scale, workers) -> None:
+    """The calibration study of SPEC §9.1: Exp 1 under each profile and an Exp 2 pilot; resumable."""
+    from shepherding.experiments.calibration import calibration_specs
+    from shepherding.experiments.sweep import run_sweep
+    from shepherding.report.calibration import write_report
+
+    for folder, spec in calibration_specs(seeds, exp1_scale).items():
+        print(f"{folder}: {spec.n_runs} runs", file=sys.stderr)
+        run_sweep(spec, os.path.join(out, folder), workers=workers,
+                  progress=_SweepProgress.current, on_start=_SweepProgress.start)  # fmt: skip
+        _SweepProgress.stop()
+    md = write_report(out)
+    print(md.read_text())
 
 
 @app.command()

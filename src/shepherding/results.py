@@ -148,6 +148,7 @@ class Results:
         for i, sc in enumerate(self.scenarios):
             row: dict[str, Any] = {
                 "seed": int(self.seeds[i]),
+                "profile": sc.profile,
                 "model": sc.model,
                 "n_sheep": sc.n_sheep,
                 "n_dogs": sc.n_dogs,

@@ -21,6 +21,7 @@ from shepherding.params import (
     check_number,
     flock_radius,
 )
+from shepherding.profiles import DEFAULT_PROFILE, PROFILES, check_profile, profile_switches
 
 MODELS = ("elfiqi", "strombom")
 
@@ -38,6 +39,8 @@ class Scenario:
         density: obstacle density rho in [0, 1] (read per ``switches.obstacle_density_reading``).
         max_steps: T_max, the step cap.
         dog_start: ``"fixed"`` (<25,47>), ``"box"`` (uniform in I_B) or ``"auto"`` (fixed if M=1).
+        profile: the reading of the paper (``paper``, ``paper-text``, ``authors-code``; SPEC §9.1). With
+            default ``switches`` it sets them; ``replace(profile=...)`` applies it under other changes.
     """
 
     model: str = "elfiqi"
@@ -54,8 +57,15 @@ class Scenario:
     arena: ArenaParams = field(default_factory=ArenaParams)
     dispersion: DispersionParams = field(default_factory=DispersionParams)
     switches: Switches = field(default_factory=Switches)
+    profile: str = DEFAULT_PROFILE
 
     def __post_init__(self) -> None:
+        check_profile(self.profile)
+        if self.profile != DEFAULT_PROFILE and self.switches == Switches():
+            # Scenario(profile="x") takes that profile's switches (explicit Switches win)
+            object.__setattr__(self, "switches", profile_switches(self.profile))
+            if self.dog_start == "auto" and "dog_start" in PROFILES[self.profile]:
+                object.__setattr__(self, "dog_start", PROFILES[self.profile]["dog_start"])
         check_choice("model", self.model, MODELS)
         for name in ("n_sheep", "n_dogs", "max_steps"):
             value = getattr(self, name)
@@ -115,7 +125,16 @@ class Scenario:
         return (self.model, self.n_sheep, self.n_dogs, self.n_obstacles)
 
     def replace(self, **changes: Any) -> Scenario:
-        """A copy with fields changed; dotted names reach nested parameters: ``switches.decay_k=2``."""
+        """A copy with fields changed; dotted names reach nested parameters: ``switches.decay_k=2``.
+
+        ``profile=NAME`` first applies that profile's settings, then the other changes on top.
+        """
+        if "profile" in changes:
+            name = changes.pop("profile")
+            check_profile(name)
+            base = dataclasses.replace(self, profile=name, switches=profile_switches(name))
+            extra = {k: v for k, v in PROFILES[name].items() if not k.startswith("switches.")}
+            return base.replace(**{**extra, **changes})
         nested: dict[str, dict[str, Any]] = {}
         flat: dict[str, Any] = {}
         for key, value in changes.items():

@@ -51,7 +51,7 @@ def exp1(scale: str) -> ExperimentSpec:
     return ExperimentSpec(
         name="exp1",
         description="Single dog: speed ratio x initial pattern (paper Table 3, Figs 6-7)",
-        base={"model": "elfiqi", "n_sheep": 100, "n_dogs": 1, "density": 0.0, "dog_start": "fixed", "max_steps": 2000},
+        base={"model": "elfiqi", "n_sheep": 100, "n_dogs": 1, "density": 0.0, "max_steps": 2000},
         axes=(("speed_ratio", _ratios(0.05 if paper else 0.5)), ("pattern", PATTERNS)),
         replicates=30 if paper else 5,
     )
@@ -78,9 +78,16 @@ def exp2(scale: str) -> ExperimentSpec:
 EXPERIMENTS: dict[str, Callable[[str], ExperimentSpec]] = {"exp0": exp0, "exp1": exp1, "exp2": exp2}
 
 
-def experiment(name: str, scale: str = "paper") -> ExperimentSpec:
+def experiment(name: str, scale: str = "paper", profile: str | None = None) -> ExperimentSpec:
+    """A named experiment at a scale, optionally under a profile (SPEC §9.1)."""
     if name not in EXPERIMENTS:
         raise ValueError(f"experiment {name!r} is unknown; choose one of {', '.join(EXPERIMENTS)} or a .toml file")
     if scale not in SCALES:
         raise ValueError(f"scale={scale!r} is unknown; choose one of {', '.join(SCALES)}")
-    return EXPERIMENTS[name](scale)
+    spec = EXPERIMENTS[name](scale)
+    return spec if profile is None else with_settings(spec, {"profile": profile})
+
+
+def with_settings(spec: ExperimentSpec, settings: dict) -> ExperimentSpec:
+    """The experiment with settings (a profile, switch overrides) added to its base."""
+    return spec.replace(base={**spec.base, **settings})

@@ -11,6 +11,10 @@ TOML form (``shepherding sweep FILE.toml``)::
     description = "..."             # optional
     replicates = 30                 # runs per condition
     max_steps = 2000                # optional: the step cap (else the base's)
+    profile = "paper"               # optional: paper (default), paper-text or authors-code
+
+    [switches]                      # optional: single switches on top of the profile
+    decay_k = 2.0
 
     [base]                          # any Scenario field; groups as tables or dotted keys
     model = "elfiqi"
@@ -194,8 +198,8 @@ def _check_settings(source: str, where: str, settings: Mapping[str, Any], base: 
 
 # --- TOML -------------------------------------------------------------------------------------------
 
-_EXPERIMENT_KEYS = {"name", "description", "replicates", "max_steps"}
-_TOP_KEYS = {"experiment", "base", "axes", "variants"}
+_EXPERIMENT_KEYS = {"name", "description", "replicates", "max_steps", "profile"}
+_TOP_KEYS = {"experiment", "base", "axes", "variants", "switches"}
 
 
 def _flatten(table: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -253,9 +257,15 @@ def load_toml(path: str | Path) -> ExperimentSpec:
     for table in ("base", "axes"):
         if table in data and not isinstance(data[table], dict):
             raise ExperimentError(f"{source}: key '{table}': expected a table")
+    for table in ("switches",):
+        if table in data and not isinstance(data[table], dict):
+            raise ExperimentError(f"{source}: key '{table}': expected a table")
     base = _flatten(data.get("base", {}))
     if "max_steps" in exp:
         base["max_steps"] = exp["max_steps"]
+    if "profile" in exp:
+        base["profile"] = exp["profile"]
+    base.update(_flatten(data.get("switches", {}), "switches."))  # overrides on top of the profile
     axes = tuple((k, _axis_values(source, k, v)) for k, v in data.get("axes", {}).items())
     variants_raw = data.get("variants", [])
     if not isinstance(variants_raw, list):

@@ -75,7 +75,7 @@ def _row(
         "error": error,
     }
     if record is not None:
-        for key in ("model", "n_sheep", "n_dogs", "speed_ratio", "pattern", "density", "max_steps", "seed"):
+        for key in ("profile", "model", "n_sheep", "n_dogs", "speed_ratio", "pattern", "density", "max_steps", "seed"):
             record.pop(key, None)
         row.update(record)
     else:
