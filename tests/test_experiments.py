@@ -83,7 +83,7 @@ def test_paper_definitions_match_spec_section_6():
     ratios = dict(e1.axes)["speed_ratio"]
     assert len(ratios) == 41 and ratios[0] == 1.0 and ratios[-1] == 3.0 and ratios[1] == 1.05
     r = next(iter(e1.runs())).scenario
-    assert (r.n_sheep, r.n_dogs, r.max_steps, r.dog_start) == (100, 1, 2000, "fixed")
+    assert (r.n_sheep, r.n_dogs, r.max_steps, r.dog_start) == (100, 1, 2000, "auto")  # one dog: (25, 47)
     e2 = experiment("exp2")
     dens = dict(e2.axes)["density"]
     assert len(dens) == 51 and dens[1] == 0.002 and dens[-1] == 0.1

@@ -58,7 +58,7 @@ def test_paper_defaults():
     assert sc.arena.goal == (25, 50) and sc.arena.goal_radius == 10
     assert sc.r1 == pytest.approx(5.657, abs=1e-3) and flock_radius(100) == pytest.approx(5.657, abs=1e-3)
     assert sc.switches.decay_k == 1 and not sc.switches.dog_obstacle_repulsion
-    assert sc.switches.obstacle_density_reading == "area"
+    assert sc.switches.obstacle_density_reading == "count"
     st = StrombomParams()
     assert (st.interaction_range, st.w_repulsion, st.w_attraction, st.w_shepherd, st.w_inertia, st.w_noise) == (
         2,

@@ -186,3 +186,12 @@ def test_store_refuses_a_different_experiment(spec_file, tmp_path):
     run_sweep(spec, out, workers=1)
     with pytest.raises(ValueError, match="different experiment"):
         run_sweep(spec.replace(replicates=2), out, workers=1)
+
+
+def test_store_refuses_a_definition_that_resolves_to_other_runs(tmp_path):
+    store = Store(tmp_path / "s")
+    experiment_dict = {"name": "x", "base": {"profile": "paper"}}
+    store.open(experiment_dict, ["a", "b"], {})
+    store.open(experiment_dict, ["b", "a"], {})  # same runs: a resume
+    with pytest.raises(ValueError, match="resolves to different runs"):
+        store.open(experiment_dict, ["a", "c"], {})

@@ -329,7 +329,8 @@ def _print_summary(scenario, results) -> None:
     console = Console()
     df = results.to_pandas()
     title = (
-        f"{scenario.model}  N={scenario.n_sheep}  M={scenario.n_dogs}  ratio={scenario.speed_ratio:g}  "
+        f"{scenario.model} ({scenario.profile} profile)  N={scenario.n_sheep}  M={scenario.n_dogs}  "
+        f"ratio={scenario.speed_ratio:g}  "
         f"{scenario.pattern_name}  density={scenario.density:g} ({scenario.n_obstacles} obstacles)  "
         f"cap={scenario.max_steps}"
     )

@@ -209,7 +209,8 @@ class Switches(_Validated):
     formation_spacing: str = _choice("driving", ("driving", "all"), "A6: pi/(2 M_driving) or (22/7)/(2 M)")
     formation_roles: str = _choice("relative", ("relative", "absolute"), "A7: intended roles or absolute IDs")
     dog_obstacle_repulsion: bool = _choice(False, (True, False), "A8: dogs repelled by obstacles (W_beta_o)")
-    obstacle_density_reading: str = _choice("area", ("area", "count"), "A25: covered area or count per unit^2")
+    # A25/A32: chosen by the calibration study (docs/profiles.md): count is nearest Table 4.
+    obstacle_density_reading: str = _choice("count", ("count", "area"), "A25: count per unit^2 or covered area")
     obstacle_lattice: bool = _choice(True, (True, False), "integer-lattice centres (code) or continuous")
     jitter: str = _choice("box", ("box", "unit"), "A15: U(-eta,eta)^2 box jitter or a random unit vector")
     dog_step_clip: bool = _choice(False, (True, False), "A24: clip the dog step to S_beta")

@@ -7,8 +7,10 @@ once (and, for ``authors-code``, the dog start of Exp 0/1); single switches can 
     Scenario().replace(profile="paper-text", **{"switches.decay_k": 1.0})
     shepherding run --profile authors-code --set decay_k=1
 
-Deviation from the SPEC §9.1 table, measured (see docs/profiles.md): the ``paper`` profile keeps the
-code's quantised bearing, the only reading that reproduces Table 3 (A13).
+The ``paper`` profile's density reading and dog repulsion were chosen by the calibration study
+(``shepherding calibrate``; docs/profiles.md): obstacles counted per unit^2, dogs not repelled. Deviation
+from the SPEC §9.1 table, measured: it keeps the code's quantised bearing, the only reading that
+reproduces Table 3 (A13).
 """
 
 from __future__ import annotations
@@ -30,8 +32,8 @@ PROFILES: dict[str, dict[str, Any]] = {
         "switches.bearing_quantised": True,
         "switches.formation_spacing": "driving",
         "switches.formation_roles": "relative",
-        "switches.dog_obstacle_repulsion": False,
-        "switches.obstacle_density_reading": "area",
+        "switches.dog_obstacle_repulsion": False,  # chosen by the calibration study
+        "switches.obstacle_density_reading": "count",  # chosen by the calibration study
         "switches.obstacle_lattice": True,
         "switches.jitter": "box",
         "switches.dog_step_clip": False,

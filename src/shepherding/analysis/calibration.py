@@ -39,12 +39,12 @@ def _on_grid(value, grid: list[float]) -> float:
 
 def table4_distance(pilot: pd.DataFrame) -> tuple[float, pd.DataFrame]:
     """(mean absolute error in percentage points, per-(M, target) table) for one combination's pilot runs."""
-    grid = sorted(100 * pilot.density.unique())
+    grid = sorted(round(100 * d, 6) for d in pilot.density.unique())
     paper = table4()
     rows = []
     for m, group in pilot.groupby("n_dogs"):
         sr = group.groupby("density").success.mean()
-        dens = [100 * d for d in sr.index]
+        dens = [round(100 * d, 6) for d in sr.index]
         for target in TABLE4_TARGETS:
             ours = first_crossing(dens, list(sr.values), target)
             rows.append(

@@ -130,10 +130,15 @@ class Store:
             raise StoreError(f"{self.folder}: no results store here (no {MANIFEST})")
         return json.loads(self.manifest_path.read_text())
 
-    def open(self, experiment: dict[str, Any], total_runs: int, session: dict[str, Any]) -> dict[str, Any]:
-        """Create the store, or check that an existing one holds this experiment; log the session."""
+    def open(self, experiment: dict[str, Any], run_ids: Sequence[str], session: dict[str, Any]) -> dict[str, Any]:
+        """Create the store, or check that an existing one holds this experiment; log the session.
+
+        The plan hash (of every run ID) catches a definition that now resolves to other runs, e.g. after
+        a package upgrade changed a default: resuming would mix two sets of runs.
+        """
         from shepherding import __version__
 
+        plan = hashlib.sha256("\n".join(sorted(run_ids)).encode()).hexdigest()[:16]
         if self.exists():
             manifest = self.manifest()
             if manifest.get("experiment") != json.loads(json.dumps(experiment)):
@@ -141,12 +146,19 @@ class Store:
                     f"{self.folder} holds results of a different experiment definition "
                     f"({manifest.get('experiment', {}).get('name')!r}); choose another --out folder"
                 )
+            if manifest.get("plan_hash") not in (None, plan):
+                raise StoreError(
+                    f"{self.folder}: this definition now resolves to different runs than the stored ones "
+                    f"(parameters or defaults changed since version {manifest.get('package_version')}); "
+                    "choose another --out folder"
+                )
         else:
             self.folder.mkdir(parents=True, exist_ok=True)
             manifest = {
                 "format": FORMAT,
                 "experiment": experiment,
-                "total_runs": total_runs,
+                "total_runs": len(run_ids),
+                "plan_hash": plan,
                 "package_version": __version__,
                 "git_commit": git_commit(),
                 "created": now(),

@@ -159,7 +159,7 @@ def run_sweep(
     runs = list(spec.runs())
     store = Store(out)
     executor = "local" if dask is None else (dask if isinstance(dask, str) else "dask-client")
-    store.open(spec.to_dict(), len(runs), {"executor": executor, "workers": workers, "pid": os.getpid()})
+    store.open(spec.to_dict(), [r.run_id for r in runs], {"executor": executor, "workers": workers, "pid": os.getpid()})
     store.clean_temporaries()
     done = store.done_ids()
     todo = [r for r in runs if r.run_id not in done]
