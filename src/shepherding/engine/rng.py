@@ -61,10 +61,3 @@ def fill_uniform(s, out):
     flat = out.reshape(-1)
     for i in range(flat.shape[0]):
         flat[i] = uniform(s)
-
-
-def uniform_numpy(state: np.ndarray, n: int) -> np.ndarray:
-    """Same stream from Python (tests): returns n draws and advances ``state`` in place."""
-    out = np.empty(n)
-    fill_uniform(state, out)
-    return out

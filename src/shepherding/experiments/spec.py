@@ -40,7 +40,7 @@ import itertools
 import json
 import math
 import tomllib
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -289,7 +289,3 @@ def load_toml(path: str | Path) -> ExperimentSpec:
     )
     spec.validate(source)
     return spec
-
-
-def axis_names(spec: ExperimentSpec) -> Sequence[str]:
-    return [k for k, _ in spec.axes]
