@@ -205,38 +205,36 @@ def _run_local(experiment, chunks, workers, retries, store, counter) -> None:
     pending = list(range(len(chunks)))
     attempts = [0] * len(chunks)
     context = mp.get_context(_start_method())
+
+    def retry_or_give_up(i: int) -> None:
+        attempts[i] += 1
+        if attempts[i] > retries:
+            counter.stored(store, _crash_rows(experiment, chunks[i], "worker process died"))
+        else:
+            pending.append(i)
+
     while pending:
         with ProcessPoolExecutor(
             max_workers=min(workers, len(pending)), mp_context=context, initializer=_worker_init
         ) as pool:
             futures = {pool.submit(run_chunk, experiment, chunks[i]): i for i in pending}
-            pending = []
+            pending.clear()
             broken = False
             while futures:
                 finished, _ = wait(futures, return_when=FIRST_COMPLETED)
                 for fut in finished:
                     i = futures.pop(fut)
                     try:
-                        rows = fut.result()
+                        counter.stored(store, fut.result())
                     except BrokenProcessPool:
                         broken = True
-                        attempts[i] += 1
-                        if attempts[i] > retries:
-                            counter.stored(store, _crash_rows(experiment, chunks[i], "worker process died"))
-                        else:
-                            pending.append(i)
-                        continue
-                    counter.stored(store, rows)
+                        retry_or_give_up(i)
                 if broken:  # the pool is unusable: keep what finished, retry the rest
                     for fut, i in futures.items():
                         if fut.done() and not fut.cancelled() and fut.exception() is None:
                             counter.stored(store, fut.result())
-                            continue
-                        attempts[i] += 1
-                        if attempts[i] > retries:
-                            counter.stored(store, _crash_rows(experiment, chunks[i], "worker process died"))
                         else:
-                            pending.append(i)
+                            retry_or_give_up(i)
                     futures = {}
 
 

@@ -29,6 +29,14 @@ def angdiff(a, b, wrap):
     return d
 
 
+@njit(inline="always")
+def m1_push(dx, dy, d2, s, k, scale):
+    """s exp(-k d / scale) unit(dx, dy) with d = sqrt(d2): the regulated push of Eq. 1 (M1)."""
+    w = s * math.exp(-k * math.sqrt(d2) / scale)
+    ux, uy = unit(dx, dy)
+    return w * ux, w * uy
+
+
 @njit
 def flock_stats(x, y):
     """Centre of mass Gamma, the furthest sheep from it and that distance."""

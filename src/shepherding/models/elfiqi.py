@@ -50,7 +50,7 @@ from shepherding.engine.layout import (
     I_WRAP,
     MODE_COLLECT,
 )
-from shepherding.models.common import angdiff, unit
+from shepherding.models.common import angdiff, m1_push, unit
 
 
 @njit(inline="always")
@@ -136,10 +136,9 @@ def sheep_step(prm, iprm, x, y, vx, vy, bx, by, grid, us, nx, ny, nvx, nvy, d2s,
             dy = yi - by[j]
             d2 = dx * dx + dy * dy
             if d2 < rpb2:
-                w = ratio * math.exp(-k * math.sqrt(d2) / r3)
-                ux, uy = unit(dx, dy)
-                dgx += w * ux
-                dgy += w * uy
+                px, py = m1_push(dx, dy, d2, ratio, k, r3)
+                dgx += px
+                dgy += py
         # Obstacles: M1(s = S_pi, d, 0, R^a_pi_o), measured to the centre.
         obx = zero
         oby = zero
@@ -154,10 +153,9 @@ def sheep_step(prm, iprm, x, y, vx, vy, bx, by, grid, us, nx, ny, nvx, nvy, d2s,
                         dy = yi - gys[q]
                         d2 = dx * dx + dy * dy
                         if d2 < rpo2:
-                            w = s_pi * math.exp(-k * math.sqrt(d2) / rpo)
-                            ux, uy = unit(dx, dy)
-                            obx += w * ux
-                            oby += w * uy
+                            px, py = m1_push(dx, dy, d2, s_pi, k, rpo)
+                            obx += px
+                            oby += py
         jx, jy = jitter(us[i, 0], us[i, 1], eta, unit_noise)
         fx = w_v * vx[i] + w_l * cohx + w_pb * dgx + w_pp * avx + w_e * jx + w_po * obx
         fy = w_v * vy[i] + w_l * cohy + w_pb * dgy + w_pp * avy + w_e * jy + w_po * oby
@@ -281,10 +279,9 @@ def dog_step(prm, iprm, bx, by, ox, oy, ud, tx, ty, nbx, nby):
             dy = by[j] - by[m]
             d2 = dx * dx + dy * dy
             if d2 < rbb2:
-                w = math.exp(-k * math.sqrt(d2) / rbb)
-                ux, uy = unit(dx, dy)
-                rx += w * ux
-                ry += w * uy
+                px, py = m1_push(dx, dy, d2, fconst(zero, 1.0), k, rbb)
+                rx += px
+                ry += py
                 cnt += fconst(zero, 1.0)
         if cnt > zero:
             inv = prm[F_W_BB] / math.sqrt(cnt)
@@ -296,10 +293,9 @@ def dog_step(prm, iprm, bx, by, ox, oy, ud, tx, ty, nbx, nby):
                 dy = by[j] - oy[q]
                 d2 = dx * dx + dy * dy
                 if d2 < rbo2:
-                    w = w_bo * math.exp(-k * math.sqrt(d2) / rbo)
-                    ux, uy = unit(dx, dy)
-                    fx += w * ux
-                    fy += w * uy
+                    px, py = m1_push(dx, dy, d2, w_bo, k, rbo)
+                    fx += px
+                    fy += py
         sx = s_beta * fx
         sy = s_beta * fy
         if iprm[I_CLIP] == 1:
