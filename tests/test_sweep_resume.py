@@ -195,3 +195,21 @@ def test_store_refuses_a_definition_that_resolves_to_other_runs(tmp_path):
     store.open(experiment_dict, ["b", "a"], {})  # same runs: a resume
     with pytest.raises(ValueError, match="resolves to different runs"):
         store.open(experiment_dict, ["a", "c"], {})
+
+
+def test_run_spec_from_store_resimulates_the_stored_run(tmp_path):
+    from shepherding import simulate
+    from shepherding.experiments.definitions import experiment
+    from shepherding.experiments.store import Store, StoreError
+    from shepherding.experiments.sweep import run_sweep
+
+    spec = experiment("exp1", "quick").replace(replicates=1, axes=(("speed_ratio", (2.0,)), ("pattern", ("P1", "P2"))))
+    run_sweep(spec, tmp_path / "s", workers=1)
+    store = Store(tmp_path / "s")
+    row = store.read().sort_values("run_id").iloc[0]
+    rs = store.run_spec(row.run_id[:12])
+    assert rs.seed == row.seed and rs.scenario.pattern_name == row.pattern
+    again = simulate(rs.scenario, [rs.seed]).records()[0]
+    assert again["steps"] == row.steps and again["success"] == row.success
+    with pytest.raises(StoreError, match="no run"):
+        store.run_spec("zzzz")

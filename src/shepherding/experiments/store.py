@@ -179,6 +179,23 @@ class Store:
             return SCHEMA.empty_table().select(list(columns) if columns else SCHEMA.names).to_pandas()
         return pq.read_table(shards, columns=list(columns) if columns else None, schema=SCHEMA).to_pandas()
 
+    def experiment(self):
+        """The stored experiment definition, as an ExperimentSpec."""
+        from shepherding.experiments.spec import ExperimentSpec
+
+        return ExperimentSpec.from_dict(self.manifest()["experiment"])
+
+    def run_spec(self, run_id: str):
+        """The RunSpec (scenario and seed) of a stored or planned run, so it can be re-simulated exactly.
+
+        A unique prefix of the run ID is accepted."""
+        matches = [r for r in self.experiment().runs() if r.run_id.startswith(run_id)]
+        if not matches:
+            raise StoreError(f"{self.folder}: no run {run_id!r} in this experiment")
+        if len(matches) > 1:
+            raise StoreError(f"{self.folder}: run ID prefix {run_id!r} is ambiguous ({len(matches)} runs)")
+        return matches[0]
+
     def done_ids(self) -> set[str]:
         return set(self.read(["run_id"]).run_id)
 
