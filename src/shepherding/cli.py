@@ -257,6 +257,82 @@ class _SweepProgress:
 
 
 @app.command()
+@click.option(
+    "--scale",
+    type=click.Choice(["quick", "paper"]),
+    default="quick",
+    show_default=True,
+    help="quick: every axis with fewer values and seeds (minutes); paper: the full design (hours).",
+)
+@click.option(
+    "--out",
+    "out",
+    required=True,
+    type=click.Path(file_okay=False),
+    help="Output folder: one store per experiment and the report.",
+)
+@click.option(
+    "--profile",
+    type=click.Choice(list(PROFILES)),
+    default=None,
+    help="Reading of the paper (default: paper, the published results).",
+)
+@click.option(
+    "--only",
+    "only",
+    multiple=True,
+    type=click.Choice(["exp0", "exp1", "exp2"]),
+    help="Run only these experiments (repeatable); the report shows whatever stores exist.",
+)
+@click.option("--workers", type=click.IntRange(min=1), default=None, help="Worker processes (default: all cores).")
+@click.option("--dask", default=None, metavar="local|tcp://HOST:PORT", help="Run the sweeps on Dask.")
+@click.option("--no-replays", is_flag=True, help="Leave the interactive replays of the sample runs out.")
+def reproduce(scale, out, profile, only, workers, dask, no_replays) -> None:
+    """The paper's three experiments and the report beside the published numbers; resumable."""
+    import time
+
+    from shepherding.reproduce import reproduce as run_all
+
+    started = time.perf_counter()
+
+    def announce(name: str, n: int) -> None:
+        print(f"{name}: {n} runs -> {os.path.join(out, name)}", file=sys.stderr)
+
+    def done(name: str, summary) -> None:
+        _SweepProgress.stop()
+        stored = summary.skipped + summary.done
+        this = f"{summary.done} this session in {summary.wall_time:.1f} s, {summary.errors} errors"
+        print(f"{name}: {stored}/{summary.total} runs stored ({this})", file=sys.stderr)
+
+    index = run_all(out, scale=scale, profile=profile, experiments=tuple(only) or ("exp0", "exp1", "exp2"),
+                    workers=workers, dask=dask, replays=not no_replays, on_experiment=announce,
+                    progress=_SweepProgress.current, on_start=_SweepProgress.start, on_done=done)  # fmt: skip
+    _print_report_summary(index)
+    print(f"done in {time.perf_counter() - started:.0f} s", file=sys.stderr)
+
+
+@app.command()
+@click.argument("folder", type=click.Path(exists=True, file_okay=False))
+@click.option("--no-replays", is_flag=True, help="Leave the interactive replays of the sample runs out.")
+def report(folder, no_replays) -> None:
+    """Write FOLDER/report/index.html from the exp0/exp1/exp2 stores under FOLDER."""
+    from shepherding.report.paper import write_report
+
+    index = write_report(folder, replays=not no_replays, progress=lambda s: print(f"report: {s}", file=sys.stderr))
+    _print_report_summary(index)
+
+
+def _print_report_summary(index) -> None:
+    import json
+
+    summary = json.loads((index.parent / "summary.json").read_text())
+    c = summary["claims"]
+    print(f"report: {index}")
+    print(f"claims: {c['holds']} hold, {c['fails']} do not hold, {c['unchecked']} cannot be checked; "
+          f"{len(summary['figures'])} figures, {len(summary['tables'])} tables")  # fmt: skip
+
+
+@app.command()
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="Output folder of the study.")
 @click.option("--seeds", type=click.IntRange(min=1), default=10, show_default=True, help="Pilot seeds per cell.")
 @click.option("--exp1-scale", type=click.Choice(["quick", "paper"]), default="paper", show_default=True)

@@ -166,6 +166,7 @@ class Results:
                 "drive_steps_per_dog": self.drive_steps[i].tolist(),
             }
             row.update({k: float(v[i]) for k, v in summary.items()})
+            row["dispersion"] = self.dispersion[i].astype(np.float32).tolist()  # every sample, for Fig. 6
             row["wall_time"] = float(self.wall_time[i])
             rows.append(row)
         return rows

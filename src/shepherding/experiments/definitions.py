@@ -52,22 +52,33 @@ def exp1(scale: str) -> ExperimentSpec:
         name="exp1",
         description="Single dog: speed ratio x initial pattern (paper Table 3, Figs 6-7)",
         base={"model": "elfiqi", "n_sheep": 100, "n_dogs": 1, "density": 0.0, "max_steps": 2000},
-        axes=(("speed_ratio", _ratios(0.05 if paper else 0.5)), ("pattern", PATTERNS)),
+        axes=(("speed_ratio", _ratios(0.05 if paper else 0.25)), ("pattern", PATTERNS)),
         replicates=30 if paper else 5,
     )
 
 
 def exp2(scale: str) -> ExperimentSpec:
     """Multiple dogs x obstacles (§6.3, Table 4, Figs 8-9): M = 1..10 x density 0..10% step 0.2% x
-    P1..P6, N=100, ratio 1.5, dogs uniform in the dog box, cap 8000, 30 seeds: 91,800 runs."""
+    P1..P6, N=100, ratio 1.5, dogs uniform in the dog box, cap 8000, 30 seeds: 91,800 runs.
+
+    The paper reports no dispersion index for this experiment, so it is not sampled (about 10% of the
+    kernel's time at N = 100)."""
     paper = scale == "paper"
-    densities = tuple(round(0.002 * i, 6) for i in range(51)) if paper else (0.0, 0.02, 0.05, 0.1)
+    quick_densities = (0.0, 0.01, 0.02, 0.03, 0.04, 0.06, 0.08, 0.1)
+    densities = tuple(round(0.002 * i, 6) for i in range(51)) if paper else quick_densities
     return ExperimentSpec(
         name="exp2",
         description="Multiple dogs x obstacle density x pattern (paper Table 4, Figs 8-9)",
-        base={"model": "elfiqi", "n_sheep": 100, "speed_ratio": 1.5, "dog_start": "box", "max_steps": 8000},
+        base={
+            "model": "elfiqi",
+            "n_sheep": 100,
+            "speed_ratio": 1.5,
+            "dog_start": "box",
+            "max_steps": 8000,
+            "dispersion.every": 0,
+        },
         axes=(
-            ("n_dogs", tuple(range(1, 11)) if paper else (1, 5, 10)),
+            ("n_dogs", tuple(range(1, 11)) if paper else (1, 3, 5, 10)),
             ("density", densities),
             ("pattern", PATTERNS if paper else ("P1", "P6")),
         ),

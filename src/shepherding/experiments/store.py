@@ -46,6 +46,7 @@ _OUTCOMES = [
     ("dispersion_q50", pa.float64()),
     ("dispersion_q75", pa.float64()),
     ("dispersion_q95", pa.float64()),
+    ("dispersion", pa.list_(pa.float32())),  # every sample of the run (stores written before this: null)
     ("wall_time", pa.float64()),
     ("error", pa.string()),
 ]
@@ -173,7 +174,7 @@ class Store:
         return sorted(self.folder.glob("part-*.parquet"))
 
     def read(self, columns: Sequence[str] | None = None):
-        """All stored runs as a pandas DataFrame."""
+        """All stored runs as a pandas DataFrame (pass ``columns`` to skip e.g. the dispersion series)."""
         shards = self.shards()
         if not shards:
             return SCHEMA.empty_table().select(list(columns) if columns else SCHEMA.names).to_pandas()

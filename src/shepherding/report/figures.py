@@ -1,0 +1,195 @@
+"""The paper's figures, redrawn from our analysis tables (matplotlib, Agg; PNG and SVG of each).
+
+Each ``figN(...)`` takes analysis tables (``shepherding.analysis.paper``), draws one figure and returns it;
+:func:`save` writes it as PNG and SVG. Nothing here reads a store or simulates.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from shepherding.analysis import published as pub
+from shepherding.analysis.dispersion import SUBSETS, top_fraction
+from shepherding.analysis.fits import LinearFit, ParabolaFit, TwoSegmentFit
+
+PATTERNS = pub.PATTERNS
+VARIANT_LABEL = {"proposed": "Proposed", "strombom-n/2": "Strömbom n = N/2", "strombom-3n/4": "Strömbom n = 3N/4"}
+
+
+def save(fig, folder: Path, name: str) -> dict[str, Path]:
+    """Write ``name.png`` and ``name.svg``; returns both paths."""
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = {ext: folder / f"{name}.{ext}" for ext in ("png", "svg")}
+    fig.savefig(paths["png"], dpi=110, bbox_inches="tight")
+    fig.savefig(paths["svg"], bbox_inches="tight")
+    plt.close(fig)
+    return paths
+
+
+def _panels(n: int, ncols: int = 3, size: tuple[float, float] = (4.0, 3.0), sharey: bool = True):
+    nrows = -(-n // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(size[0] * ncols, size[1] * nrows), sharey=sharey, squeeze=False)
+    for ax in axes.flat[n:]:
+        ax.set_visible(False)
+    return fig, list(axes.flat[:n])
+
+
+# --- Exp 0 --------------------------------------------------------------------------------------------------
+
+
+def fig5a(fig5: pd.DataFrame, cap: int = 2000):
+    """Mean completion time (failures at the cap) against N, per model, with 95% bootstrap bands."""
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for variant, g in fig5.groupby("variant", sort=False):
+        g = g.sort_values("n_sheep")
+        ax.plot(g.n_sheep, g.mean_steps, marker="o", label=VARIANT_LABEL.get(variant, variant))
+        ax.fill_between(g.n_sheep, g.mean_lo, g.mean_hi, alpha=0.2)
+    ax.axhline(cap, color="grey", lw=0.8, ls=":")
+    ax.set(xlabel="number of sheep N", ylabel=f"mean completion time (capped at {cap})", title="Fig. 5a")
+    ax.legend()
+    return fig
+
+
+def fig5b(fig5: pd.DataFrame):
+    """Successful runs against N, per model, with 95% Wilson intervals."""
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for variant, g in fig5.groupby("variant", sort=False):
+        g = g.sort_values("n_sheep")
+        yerr = np.vstack([g.successes - g.sr_lo * g.runs, g.sr_hi * g.runs - g.successes])
+        ax.errorbar(g.n_sheep, g.successes, yerr=yerr, marker="o", capsize=3, label=VARIANT_LABEL.get(variant, variant))
+    ax.set(xlabel="number of sheep N", ylabel="successful runs", title="Fig. 5b")
+    ax.legend()
+    return fig
+
+
+# --- Exp 1 --------------------------------------------------------------------------------------------------
+
+
+def fig_table3(means: pd.DataFrame, table3: pd.DataFrame):
+    """Mean completion time against speed ratio per pattern: our means with 95% intervals, our linear and
+    parabolic fits, and the paper's parabola (Table 3)."""
+    fig, axes = _panels(len(PATTERNS), sharey=False)
+    fits = table3.set_index("pattern")
+    paper = pub.table3()
+    for ax, p in zip(axes, PATTERNS, strict=True):
+        g = means[means.pattern == p].sort_values("speed_ratio")
+        if g.empty:
+            ax.set_title(f"{p}: no runs")
+            continue
+        x = np.linspace(g.speed_ratio.min(), g.speed_ratio.max(), 200)
+        ax.errorbar(g.speed_ratio, g.mean_steps, yerr=[g.mean_steps - g.mean_lo, g.mean_hi - g.mean_steps],
+                    fmt="o", ms=3, color="k", elinewidth=0.6, label="ours (mean, 95% CI)")  # fmt: skip
+        f = fits.loc[p]
+        ax.plot(x, LinearFit(f.a1, f.a2, f.lin_rmse)(x), color="C0", label=f"ours linear (RMSE {f.lin_rmse:.1f})")
+        if np.isfinite(f.a3):
+            ax.plot(x, ParabolaFit(f.a3, f.a4, f.a5, f.par_rmse)(x), color="C1",
+                    label=f"ours parabolic (RMSE {f.par_rmse:.1f})")  # fmt: skip
+        if p in paper:
+            q = paper[p]
+            ax.plot(x, ParabolaFit(q["a3"], q["a4"], q["a5"], q["par_rmse"])(x), color="C3", ls="--",
+                    label="paper parabolic")  # fmt: skip
+        ax.set(title=p, xlabel="speed ratio S_beta / S_pi", ylabel="mean completion time")
+        ax.legend(fontsize=7)
+    fig.suptitle("Table 3: fits of mean completion time against speed ratio")
+    fig.tight_layout(rect=(0, 0, 1, 0.96))
+    return fig
+
+
+def fig6(values: dict[str, np.ndarray], subset: str):
+    """Boxplots of the index of dispersion per pattern: every sample (6a), the top 25% (6b), the top 5% (6c)."""
+    letter = {"all": "a", "top25": "b", "top5": "c"}[subset]
+    fig, ax = plt.subplots(figsize=(7, 4))
+    pats = [p for p in PATTERNS if p in values and values[p].size]
+    data = [top_fraction(values[p], subset) for p in pats]
+    ax.boxplot(data, tick_labels=pats, showfliers=subset != "all", flierprops={"ms": 2})
+    what = {"all": "all samples", "top25": f"top {100 - 100 * SUBSETS['top25']:.0f}%", "top5": "top 5%"}[subset]
+    ax.set(xlabel="initial pattern", ylabel="index of dispersion", title=f"Fig. 6{letter}: {what}")
+    return fig
+
+
+def fig7(trajectories: Sequence, labels: Sequence[str], ncols: int = 3, goal=(25.0, 50.0), goal_radius: float = 10.0):
+    """Trajectory footprints: each sample run's sheep paths (grey), flock centre (black) and dog path (colour)."""
+    fig, axes = _panels(len(trajectories), ncols=ncols, size=(3.3, 3.3))
+    for ax, tr, label in zip(axes, trajectories, labels, strict=True):
+        ax.add_patch(plt.Circle(goal, goal_radius, color="green", alpha=0.15))
+        for i in range(tr.sheep.shape[1]):
+            ax.plot(tr.sheep[:, i, 0], tr.sheep[:, i, 1], color="0.6", lw=0.3, alpha=0.5)
+        c = tr.centres
+        ax.plot(c[:, 0], c[:, 1], color="k", lw=1.0)
+        for m in range(tr.dogs.shape[1]):
+            ax.plot(tr.dogs[:, m, 0], tr.dogs[:, m, 1], lw=0.8, color=f"C{m % 10}")
+        if len(tr.obstacles):
+            ax.scatter(tr.obstacles[:, 0], tr.obstacles[:, 1], s=4, color="brown", marker="s")
+        ax.scatter(tr.sheep[0, :, 0], tr.sheep[0, :, 1], s=2, color="C0", zorder=3)
+        ax.set(xlim=(0, 100), ylim=(0, 100), aspect="equal", xticks=[], yticks=[])
+        ax.set_title(f"{label}: {'success' if tr.success else 'fail'} at {tr.steps}", fontsize=8)
+    fig.suptitle("Fig. 7: trajectory footprints (sheep grey, flock centre black, dog coloured)")
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
+    return fig
+
+
+# --- Exp 2 --------------------------------------------------------------------------------------------------
+
+
+def fig8(by_pattern: pd.DataFrame):
+    """Success rate against obstacle density per number of dogs, one panel per pattern."""
+    pats = [p for p in PATTERNS if p in set(by_pattern.pattern)]
+    fig, axes = _panels(len(pats))
+    cmap = plt.get_cmap("viridis")
+    ms = sorted(by_pattern.n_dogs.unique())
+    for ax, p in zip(axes, pats, strict=True):
+        g = by_pattern[by_pattern.pattern == p]
+        for i, m in enumerate(ms):
+            h = g[g.n_dogs == m].sort_values("density")
+            ax.plot(100 * h.density, h.success_rate, marker=".", color=cmap(i / max(len(ms) - 1, 1)), label=f"M={m}")
+        ax.set(title=f"Fig. 8: {p}", xlabel="obstacle density (%)", ylabel="success rate", ylim=(-0.03, 1.03))
+    axes[0].legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    return fig
+
+
+def fig9a(by_pattern: pd.DataFrame, phase: pd.DataFrame, pattern: str = "P1"):
+    """Mean completion time (failures at the cap) against density per number of dogs, with the two-segment
+    fit of each (dashed) and its breakpoint."""
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    g = by_pattern[by_pattern.pattern == pattern]
+    ms = sorted(g.n_dogs.unique())
+    cmap = plt.get_cmap("viridis")
+    fits = phase.set_index("n_dogs") if not phase.empty else pd.DataFrame()
+    for i, m in enumerate(ms):
+        h = g[g.n_dogs == m].sort_values("density")
+        colour = cmap(i / max(len(ms) - 1, 1))
+        ax.plot(100 * h.density, h.mean_steps, marker=".", color=colour, label=f"M={m}")
+        if m in fits.index:
+            f = fits.loc[m]
+            x = np.linspace(100 * h.density.min(), 100 * h.density.max(), 100)
+            fit = TwoSegmentFit(f.breakpoint, f.intercept, f.left_slope, f.right_slope, f.rmse)
+            ax.plot(x, fit(x), ls="--", lw=0.8, color=colour)
+            ax.axvline(f.breakpoint, color=colour, lw=0.5, ls=":")
+    ax.set(xlabel="obstacle density (%)", ylabel="mean completion time (capped)", title=f"Fig. 9a: {pattern}")
+    ax.legend(fontsize=7, ncol=2)
+    return fig
+
+
+def fig9c(pooled: pd.DataFrame, densities: Sequence[float] | None = None):
+    """Success rate (pooled over patterns) against the number of dogs, one line per obstacle density."""
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    all_d = sorted(pooled.density.unique())
+    if densities is None:
+        densities = all_d if len(all_d) <= 6 else [all_d[i] for i in np.linspace(0, len(all_d) - 1, 6).astype(int)]
+    cmap = plt.get_cmap("plasma")
+    for i, d in enumerate(densities):
+        h = pooled[np.isclose(pooled.density, d)].sort_values("n_dogs")
+        ax.plot(h.n_dogs, h.success_rate, marker="o", color=cmap(i / max(len(densities) - 1, 1)),
+                label=f"density {100 * d:g}%")  # fmt: skip
+    ax.set(xlabel="number of dogs M", ylabel="success rate (all patterns)", ylim=(-0.03, 1.03), title="Fig. 9c")
+    ax.legend(fontsize=7)
+    return fig

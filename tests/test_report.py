@@ -1,0 +1,96 @@
+"""``shepherding report`` on a small real store: every figure and table is written, and the page loads in
+headless Chromium with every image and section."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import matplotlib.image as mpimg
+import pandas as pd
+import pytest
+
+from shepherding.experiments.definitions import experiment, with_settings
+from shepherding.experiments.sweep import run_sweep
+
+FIGURES = ["fig5a", "fig5b", "table3_fits", "fig6a", "fig6b", "fig6c", "fig7", "fig8", "fig9a", "fig9c"]
+SECTIONS = ["config", "exp0", "exp1", "exp2", "claims", "files", "fig5a", "fig5b", "table3", "table3-points",
+            "table3_fits", "fig6a", "fig6b", "fig6c", "fig7", "table4", "fig8", "fig9a", "phase", "fig9c",
+            "claims-table"]  # fmt: skip
+RATIOS, DOGS, DENSITIES, NS = (1.0, 2.0, 3.0), (1, 3), (0.0, 0.02, 0.04, 0.06), (10, 20)
+
+
+@pytest.fixture(scope="module")
+def reproduced(tmp_path_factory):
+    """Three small stores as ``shepherding reproduce`` lays them out, then ``shepherding report`` on them."""
+    out = tmp_path_factory.mktemp("reproduce")
+    specs = {
+        "exp0": experiment("exp0", "quick").replace(replicates=2, axes=(("n_sheep", NS),)),
+        "exp1": experiment("exp1", "quick").replace(replicates=2, axes=(("speed_ratio", RATIOS),
+                                                                        ("pattern", experiment("exp1").axes[1][1]))),
+        "exp2": experiment("exp2", "quick").replace(replicates=2, axes=(("n_dogs", DOGS), ("density", DENSITIES),
+                                                                        ("pattern", ("P1", "P2")))),
+    }  # fmt: skip
+    specs["exp0"] = with_settings(specs["exp0"], {"max_steps": 400})
+    specs["exp2"] = with_settings(specs["exp2"], {"max_steps": 1500})
+    for name, spec in specs.items():
+        run_sweep(spec, out / name, workers=2)
+    proc = subprocess.run([sys.executable, "-m", "shepherding", "report", str(out)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    return out, proc
+
+
+def test_report_writes_every_figure_and_table(reproduced):
+    out, proc = reproduced
+    rep = out / "report"
+    assert "claims:" in proc.stdout and (rep / "index.html").exists()
+    for name in FIGURES:
+        for ext in ("png", "svg"):
+            path = rep / "figures" / f"{name}.{ext}"
+            assert path.exists() and path.stat().st_size > 1000, path
+        img = mpimg.imread(rep / "figures" / f"{name}.png")
+        assert img.std() > 0.01, f"{name}.png is blank"
+    t = {p.stem: pd.read_csv(p) for p in (rep / "tables").glob("*.csv")}
+    assert len(t["exp1_table3"]) == 6 and set(t["exp1_table3"].pattern) == {f"P{i}" for i in range(1, 7)}
+    assert len(t["exp1_means"]) == 6 * len(RATIOS)
+    assert len(t["exp1_table3_points"]) == 6 * len(RATIOS)  # the ratios of the paper's table that were run
+    assert len(t["exp1_dispersion"]) == 6 * 3
+    assert len(t["exp0_fig5"]) == 3 * len(NS)
+    assert len(t["exp2_table4"]) == 2 * 2 * len(DOGS)  # (P1, pooled) x (first crossing, last occurrence) x M
+    assert len(t["exp2_success_by_pattern"]) == len(DOGS) * len(DENSITIES) * 2
+    assert len(t["exp2_success_pooled"]) == len(DOGS) * len(DENSITIES)
+    assert len(t["exp2_phase_transition"]) == len(DOGS)
+    assert len(t["exp2_all_fail_P1"]) == len(DOGS)
+    assert len(t["claims"]) == 3 + 7 + 20 and set(t["claims"].experiment) == {"exp0", "exp1", "exp2"}
+    summary = json.loads((rep / "summary.json").read_text())
+    assert sorted(summary["figures"]) == sorted(FIGURES)
+    assert sum(summary["claims"].values()) == 30
+    html = (rep / "index.html").read_text()
+    assert "http://" not in html.replace("http://www.w3.org", "") and "https://" not in html  # self-contained
+
+
+def test_report_is_resumable_and_refuses_an_empty_folder(reproduced, tmp_path):
+    out, _ = reproduced
+    again = subprocess.run([sys.executable, "-m", "shepherding", "report", str(out)], capture_output=True, text=True)
+    assert again.returncode == 0  # rebuilt from the stores, sample trajectories read from the cache
+    empty = subprocess.run(
+        [sys.executable, "-m", "shepherding", "report", str(tmp_path)], capture_output=True, text=True
+    )
+    assert empty.returncode == 2 and "no results of exp0, exp1 or exp2" in empty.stderr
+    assert len(empty.stderr.strip().splitlines()) == 1
+
+
+def test_report_page_loads_in_chromium(reproduced, browser_page):
+    out, _ = reproduced
+    page = browser_page.page
+    page.goto((out / "report" / "index.html").as_uri())
+    page.wait_for_load_state("load")
+    missing = page.evaluate("ids => ids.filter(id => !document.getElementById(id))", SECTIONS)
+    assert missing == []
+    images = page.evaluate("[...document.images].map(i => [i.alt, i.complete && i.naturalWidth > 0])")
+    assert len(images) >= len(FIGURES) and all(ok for _, ok in images), images
+    assert page.locator("#claims-table tbody tr").count() == 30
+    assert page.locator("#table3-table tbody tr").count() == 6
+    browser_page.screenshot("report.png")
+    assert browser_page.errors == []
