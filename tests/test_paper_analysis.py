@@ -239,3 +239,12 @@ def test_spearman_by_hand():
     assert spearman([1, 2, 3, 4], [10, 20, 30, 40]) == pytest.approx(1.0)
     assert spearman([1, 2, 3, 4], [4, 3, 2, 1]) == pytest.approx(-1.0)
     assert np.isnan(spearman([1, 2, 3], [5, 5, 5]))
+
+
+def test_table3_rmse_over_runs_adds_the_run_to_run_spread():
+    x = np.repeat([1.0, 1.5, 2.0, 2.5, 3.0], 2)
+    runs = pd.DataFrame({"pattern": "P1", "speed_ratio": x, "steps": 100 - 10 * x + np.tile([-3.0, 3.0], 5)})
+    means = runs.groupby(["pattern", "speed_ratio"]).steps.mean().reset_index(name="mean_steps")
+    t = table3(means, runs=runs).iloc[0]
+    assert t.lin_rmse < 1e-9 and t.lin_rmse_runs == pytest.approx(3.0)  # the means lie on the line
+    assert t.par_rmse_runs == pytest.approx(3.0)

@@ -65,9 +65,16 @@ def fit_parabola(x: Sequence[float], y: Sequence[float]) -> ParabolaFit:
     return ParabolaFit(float(c2), float(a4), float(c0 - c1 * c1 / (4 * c2)), rmse)
 
 
-def table3(means: pd.DataFrame, x: str = "speed_ratio", y: str = "mean_steps") -> pd.DataFrame:
+def table3(
+    means: pd.DataFrame, x: str = "speed_ratio", y: str = "mean_steps", runs: pd.DataFrame | None = None
+) -> pd.DataFrame:
     """Table 3 from per-(pattern, ratio) means: one row per pattern with lin_rmse, a1, a2, par_rmse,
-    a3, a4, a5 and the number of ratios fitted."""
+    a3, a4, a5 and the number of ratios fitted.
+
+    With ``runs`` (columns pattern, ``x`` and steps), also ``lin_rmse_runs`` / ``par_rmse_runs``: the same
+    curves' RMSE over the individual runs. With equal replicates per ratio the least-squares curves through
+    the runs and through the means coincide, so only the RMSE differs: it then includes the run-to-run
+    spread (SPEC §5 fits the means; the paper's RMSEs are of the size the per-run reading gives)."""
     rows = []
     for pattern, g in means.groupby("pattern", sort=True):
         g = g.sort_values(x)
@@ -86,6 +93,15 @@ def table3(means: pd.DataFrame, x: str = "speed_ratio", y: str = "mean_steps") -
                 "n_ratios": int(g[x].nunique()),
             }
         )
+        if runs is not None:
+            r = runs[runs.pattern == pattern]
+            steps = r.steps.to_numpy(float)
+            rows[-1]["lin_rmse_runs"] = _rmse(steps - lin(r[x]))
+            if g[x].nunique() >= 3:  # the quadratic itself: its vertex form is undefined when it is a line
+                quad = np.polyfit(g[x].to_numpy(float), g[y].to_numpy(float), 2)
+                rows[-1]["par_rmse_runs"] = _rmse(steps - np.polyval(quad, r[x].to_numpy(float)))
+            else:
+                rows[-1]["par_rmse_runs"] = float("nan")
     return pd.DataFrame(rows)
 
 

@@ -37,7 +37,7 @@ def analyse_exp1(runs: pd.DataFrame, n_boot: int = 2000) -> dict[str, pd.DataFra
     """Table 3 (fits, ours beside the paper's), the means per (pattern, ratio) and the dispersion tables."""
     runs = _ok(runs)
     means = condition_summary(runs, ["pattern", "speed_ratio"], n_boot=n_boot)
-    ours = fit_table3(means)
+    ours = fit_table3(means, runs=runs)
     paper = pub.table3()
     t3 = ours.copy()
     for col in TABLE3_COLUMNS:

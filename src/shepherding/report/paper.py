@@ -216,10 +216,14 @@ def _exp1(a: dict | None, runs: pd.DataFrame | None, store: Store | None, rep: R
         wide[f"{col} ours"] = t3[col]
         wide[f"{col} paper"] = t3[f"paper_{col}"]
         wide[f"{col} diff"] = t3[f"diff_{col}"]
+    wide["lin_rmse over runs"] = t3.lin_rmse_runs
+    wide["par_rmse over runs"] = t3.par_rmse_runs
     html = [
         "<h3 id='table3'>Table 3: fits of mean completion time against speed ratio</h3>",
         "<p>y1 = a1 x + a2 (linear), y2 = a3 (x - a4)^2 + a5 (parabolic), least squares over the ratios of each "
-        f"pattern ({int(t3.n_ratios.max())} ratios here; the paper's 41 at paper scale); diff = ours - paper.</p>",
+        f"pattern ({int(t3.n_ratios.max())} ratios here; the paper's 41 at paper scale); diff = ours - paper. "
+        "RMSE is over the per-ratio means (SPEC §5); the last two columns give the same curves' RMSE over the "
+        "individual runs, which includes the run-to-run spread.</p>",
         table(wide, "table3-table"),
         rep.csv(t3, "exp1_table3"),
         "<h3 id='table3-points'>Mean completion time at selected ratios, ours beside the paper's parabola</h3>",
