@@ -61,8 +61,8 @@ def exp2(scale: str) -> ExperimentSpec:
     """Multiple dogs x obstacles (§6.3, Table 4, Figs 8-9): M = 1..10 x density 0..10% step 0.2% x
     P1..P6, N=100, ratio 1.5, dogs uniform in the dog box, cap 8000, 30 seeds: 91,800 runs.
 
-    The paper reports no dispersion index for this experiment, so it is not sampled (about 10% of the
-    kernel's time at N = 100)."""
+    The paper reports no dispersion index for this experiment, so it is not sampled: each run would store
+    up to 801 samples (the kernel time it saves is negligible, under 1%)."""
     paper = scale == "paper"
     quick_densities = (0.0, 0.01, 0.02, 0.03, 0.04, 0.06, 0.08, 0.1)
     densities = tuple(round(0.002 * i, 6) for i in range(51)) if paper else quick_densities
