@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -49,10 +50,12 @@ class Trajectory:
         return self.sheep.mean(axis=1)
 
     def save(self, path: str | Path) -> Path:
-        """Write an ``.npz`` file (no pickles); :meth:`load` reads it back."""
-        import json
+        """Write the trajectory; the suffix picks the format: ``.parquet``, else ``.npz`` (appended if missing).
 
+        :meth:`load` reads either back. Neither uses pickles."""
         path = Path(path)
+        if path.suffix == ".parquet":
+            return self._save_parquet(path)
         np.savez_compressed(
             path,
             sheep=self.sheep,
@@ -61,19 +64,17 @@ class Trajectory:
             targets=self.targets,
             chased=self.chased,
             obstacles=self.obstacles,
-            meta=np.array(
-                json.dumps(
-                    {"seed": int(self.seed), "success": self.success, "steps": self.steps, "scenario": self.scenario}
-                )
-            ),
+            meta=np.array(json.dumps(self._meta())),
         )
         return path if path.suffix == ".npz" else path.with_suffix(path.suffix + ".npz")
 
     @classmethod
     def load(cls, path: str | Path) -> Trajectory:
-        import json
-
-        with np.load(Path(path), allow_pickle=False) as z:
+        """Read a trajectory written by :meth:`save` (``.parquet`` or ``.npz``)."""
+        path = Path(path)
+        if path.suffix == ".parquet":
+            return cls._load_parquet(path)
+        with np.load(path, allow_pickle=False) as z:
             meta = json.loads(str(z["meta"]))
             return cls(
                 sheep=z["sheep"],
@@ -87,6 +88,77 @@ class Trajectory:
                 steps=meta["steps"],
                 scenario=meta["scenario"],
             )
+
+    def _meta(self) -> dict[str, Any]:
+        return {"seed": int(self.seed), "success": bool(self.success), "steps": int(self.steps),
+                "scenario": self.scenario}  # fmt: skip
+
+    def _save_parquet(self, path: Path) -> Path:
+        """One row per frame t = 0..T (``t``, ``sheep`` [x0, y0, x1, ...], ``dogs``, and the decision taken
+        from that frame: ``mode``, ``target``, ``chased``, null on the last frame). Seed, outcome, scenario
+        and obstacles go in the schema metadata, so the table stays tidy for pandas or duckdb."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        frames = self.sheep.shape[0]
+        last = np.zeros(frames, dtype=bool)
+        last[-1] = True  # no decision is taken from the final frame
+
+        def per_frame(a: np.ndarray, dtype: Any, pad: Any) -> pa.Array:
+            rows = a.reshape(a.shape[0], -1).astype(dtype)
+            width = rows.shape[1]
+            if rows.shape[0] < frames:
+                rows = np.vstack([rows, np.full((frames - rows.shape[0], width), pad, dtype=dtype)])
+                mask = pa.array(last)
+            else:
+                mask = None
+            return pa.FixedSizeListArray.from_arrays(pa.array(rows.ravel()), width, mask=mask)
+
+        table = pa.table(
+            {
+                "t": pa.array(np.arange(frames, dtype=np.int32)),
+                "sheep": per_frame(self.sheep, np.float64, 0.0),
+                "dogs": per_frame(self.dogs, np.float64, 0.0),
+                "mode": per_frame(self.modes, np.int8, 0),
+                "target": per_frame(self.targets, np.float64, 0.0),
+                "chased": per_frame(self.chased, np.int32, -1),
+            }
+        )
+        meta = {**self._meta(), "obstacles": self.obstacles.tolist(), "n_sheep": int(self.sheep.shape[1]),
+                "n_dogs": int(self.dogs.shape[1])}  # fmt: skip
+        table = table.replace_schema_metadata({b"shepherding.trajectory": json.dumps(meta).encode()})
+        pq.write_table(table, path, compression="zstd")
+        return path
+
+    @classmethod
+    def _load_parquet(cls, path: Path) -> Trajectory:
+        import pyarrow.parquet as pq
+
+        table = pq.read_table(path)
+        raw = (table.schema.metadata or {}).get(b"shepherding.trajectory")
+        if raw is None:
+            raise ValueError(f"{path}: not a trajectory written by Trajectory.save (no trajectory metadata)")
+        meta = json.loads(raw)
+        n, m = meta["n_sheep"], meta["n_dogs"]
+        steps = table.num_rows - 1
+
+        def column(name: str, shape: tuple[int, ...], rows: int) -> np.ndarray:
+            # flatten() skips the null last frame of the decision columns
+            values = table.column(name).combine_chunks().flatten().to_numpy(zero_copy_only=False)
+            return values.reshape(rows, *shape).copy()
+
+        return cls(
+            sheep=column("sheep", (n, 2), steps + 1),
+            dogs=column("dogs", (m, 2), steps + 1),
+            modes=column("mode", (m,), steps),
+            targets=column("target", (m, 2), steps),
+            chased=column("chased", (m,), steps),
+            obstacles=np.asarray(meta["obstacles"], dtype=np.float64).reshape(-1, 2),
+            seed=meta["seed"],
+            success=meta["success"],
+            steps=meta["steps"],
+            scenario=meta["scenario"],
+        )
 
 
 @dataclass
