@@ -1,0 +1,9 @@
+"""Watching runs: MP4/GIF animations and a self-contained HTML replay of a recorded trajectory.
+
+Both draw from :func:`shepherding.viz.frames.frames`, so they show the same flock centre, circles and dog roles.
+"""
+
+from shepherding.viz.frames import Frames, frames
+from shepherding.viz.video import write_video
+
+__all__ = ["Frames", "frames", "write_video"]
