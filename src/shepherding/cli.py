@@ -350,6 +350,11 @@ def _print_summary(scenario, results) -> None:
     )
 
 
+from shepherding.viz.cli import animate  # noqa: E402 (it reuses scenario_options above)
+
+app.add_command(animate)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point: errors become one line on stderr and a non-zero exit, never a traceback."""
     args = sys.argv[1:] if argv is None else list(argv)

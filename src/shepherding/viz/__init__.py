@@ -4,6 +4,7 @@ Both draw from :func:`shepherding.viz.frames.frames`, so they show the same floc
 """
 
 from shepherding.viz.frames import Frames, frames
+from shepherding.viz.replay import replay_html, write_replay
 from shepherding.viz.video import write_video
 
-__all__ = ["Frames", "frames", "write_video"]
+__all__ = ["Frames", "frames", "replay_html", "write_replay", "write_video"]
