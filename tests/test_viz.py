@@ -196,6 +196,7 @@ def test_animate_resimulates_a_stored_run(store, tmp_path):
         (["--out", "x.html", "--store", "{store}", "--run", "ab", "--trajectory", "t.npz"], "not both"),
         (["--out", "x.html", "--trajectory", "{tmp}/missing.npz"], "no such file"),
         (["--out", "x.html", "--trajectory", "t.npz", "--sheep", "20"], "--sheep does not apply"),
+        (["--out", "x.html", "--every", "5"], "--every applies to .mp4 and .gif only"),
     ],
 )
 def test_animate_bad_input_is_one_line_and_exit_2(store, tmp_path, args, message):

@@ -57,6 +57,11 @@ def animate(
         raise click.UsageError("--store and --run go together: --store DIR --run RUN_ID")
     if trajectory_file is not None and store_dir is not None:
         raise click.UsageError("give either --trajectory or --store/--run, not both")
+    video_only = [name for name in ("fps", "every", "dpi") if _from_command_line(ctx, name)]
+    if out_suffix == ".html" and video_only:
+        raise click.UsageError(f"--{video_only[0]} applies to .mp4 and .gif only; the replay holds every step")
+    if out_suffix != ".html" and title is not None:
+        raise click.UsageError("--title applies to .html replays only")
     given = [name for name in ("seed", *scenario_kw) if _from_command_line(ctx, name)]
     if given and (trajectory_file or store_dir):
         option = next(p.opts[0] for p in ctx.command.params if p.name == given[0])

@@ -73,7 +73,8 @@ def write_video(
         palette = "split[a][b];[a]palettegen=stats_mode=single:reserve_transparent=0[p];[b][p]paletteuse=new=1"
         options = dict(codec="gif", pix_fmt_out="pal8", quality=None, output_params=["-vf", palette])
     else:
-        options = dict(codec="libx264", quality=7, output_params=["-preset", "veryfast"])
+        # crf 25 keeps thin lines clean: 2,000 frames make about 4.5 MB
+        options = dict(codec="libx264", quality=5, output_params=["-preset", "veryfast"])
     writer = imageio_ffmpeg.write_frames(
         str(path), (width, height), fps=fps, pix_fmt_in="rgba", macro_block_size=16, ffmpeg_log_level="error",
         **options,
