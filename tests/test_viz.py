@@ -12,7 +12,15 @@ import pytest
 
 from shepherding import Scenario, Trajectory, simulate
 from shepherding.viz import frames, replay_html, write_replay, write_video
-from shepherding.viz.frames import COLLECT_COLOUR, ROLE_COLOURS, frame_steps, mode_colour, status_text, summary
+from shepherding.viz.frames import (
+    COLLECT_COLOUR,
+    ROLE_COLOURS,
+    frame_steps,
+    mode_colour,
+    status_text,
+    summary,
+    view_box,
+)
 
 
 @pytest.fixture(scope="module")
@@ -65,11 +73,21 @@ def test_frames_geometry_by_hand():
     assert [mode_colour(m) for m in (0, 1, 2, 3)] == [COLLECT_COLOUR, *ROLE_COLOURS[:3]]
     assert [status_text(f, i) for i in range(3)] == ["in goal 0/2", "in goal 0/2", "failed: 1/2 in goal"]
 
+    assert f.view == (-2.0, 52.0, -2.0, 62.0)  # the field and the goal disc, which reaches y = 60
+
     fixed = frames(hand_trajectory(**{"switches.outer_circle": "fixed"}))
     np.testing.assert_allclose(fixed.circles[2].radii, [r1 + 14] * 3)  # R1 + R2 + R3
     strombom = frames(hand_trajectory(model="strombom"))
     assert [c.label for c in strombom.circles] == ["f(N)", "drive offset"]
     np.testing.assert_allclose([c.radii[0] for c in strombom.circles], [2 * 2 ** (2 / 3), 2 * math.sqrt(2)])
+
+
+def test_view_follows_the_flock_out_of_the_field():
+    sheep = np.zeros((2, 3, 2)) + 25
+    sheep[1, 0] = (-10.0, 5.0)
+    assert view_box(sheep, np.zeros((2, 1, 2)) + 25, 50.0, (25.0, 50.0), 10.0)[0] == -12.0
+    sheep[1, 0] = (-300.0, 5.0)  # one lost sheep: at most one field width beyond the field
+    assert view_box(sheep, np.zeros((2, 1, 2)) + 25, 50.0, (25.0, 50.0), 10.0)[0] == -52.0
 
 
 def test_frames_every_and_summary(run):

@@ -77,6 +77,7 @@ class Frames:
     goal: tuple[float, float]
     goal_radius: float
     obstacle_radius: float
+    view: tuple[float, float, float, float]  # (x0, x1, y0, y1), the same for every frame: see view_box
     n_steps: int
     success: bool
 
@@ -136,19 +137,29 @@ def frames(trajectory: Trajectory, every: int = 1) -> Frames:
         goal=arena.goal,
         goal_radius=arena.goal_radius,
         obstacle_radius=arena.obstacle_radius,
+        view=view_box(trajectory.sheep, trajectory.dogs, arena.size, arena.goal, arena.goal_radius),
         n_steps=int(trajectory.steps),
         success=bool(trajectory.success),
     )
 
 
-def view_box(f: Frames, margin: float = 2.0) -> tuple[float, float, float, float]:
-    """(x0, x1, y0, y1) framing the field and the whole goal disc (half of it lies south of the field)."""
-    gx, gy = f.goal
-    x0 = min(0.0, gx - f.goal_radius) - margin
-    x1 = max(f.field_size, gx + f.goal_radius) + margin
-    y0 = min(0.0, gy - f.goal_radius) - margin
-    y1 = max(f.field_size, gy + f.goal_radius) + margin
-    return x0, x1, y0, y1
+def view_box(
+    sheep: np.ndarray,
+    dogs: np.ndarray,
+    field_size: float,
+    goal: tuple[float, float],
+    goal_radius: float,
+    margin: float = 2.0,
+) -> tuple[float, float, float, float]:
+    """(x0, x1, y0, y1) framing the field, the whole goal disc (half of it lies south of the field) and every
+    place the sheep and dogs went, but no more than one field width beyond the field (a lost sheep would
+    shrink everything else to dots)."""
+    gx, gy = goal
+    points = np.concatenate([sheep.reshape(-1, 2), dogs.reshape(-1, 2)])
+    lo = np.minimum(points.min(axis=0), [min(0.0, gx - goal_radius), min(0.0, gy - goal_radius)])
+    hi = np.maximum(points.max(axis=0), [max(field_size, gx + goal_radius), max(field_size, gy + goal_radius)])
+    lo, hi = np.maximum(lo, -field_size) - margin, np.minimum(hi, 2 * field_size) + margin
+    return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
 
 
 def status_text(f: Frames, i: int) -> str:

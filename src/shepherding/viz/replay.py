@@ -26,7 +26,6 @@ from shepherding.viz.frames import (
     frames,
     mode_label,
     summary,
-    view_box,
 )
 
 SCALE = 100  # positions are stored in units of 1/SCALE: 0.01 of a field unit, well below a sheep step of 1
@@ -54,7 +53,7 @@ def _payload(trajectory: Trajectory, title: str) -> dict[str, Any]:
         "scale": SCALE,
         "stepsPerSecond": STEPS_PER_SECOND,
         "trailSteps": TRAIL_STEPS,
-        "view": list(view_box(f)),
+        "view": list(f.view),
         "field": f.field_size,
         "goal": list(f.goal),
         "goalRadius": f.goal_radius,

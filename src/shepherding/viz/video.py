@@ -69,8 +69,9 @@ def write_video(
     width, height = _pixels(BASE_SIZE[0], dpi), _pixels(BASE_SIZE[1], dpi)
     painter = _Painter(f, trajectory, width, height, dpi)
     if path.suffix.lower() == ".gif":
-        # one palette per frame, generated and applied as the frames stream through (no buffering)
-        palette = "split[a][b];[a]palettegen=stats_mode=single:reserve_transparent=0[p];[b][p]paletteuse=new=1"
+        # one palette, from the first frame (its legend shows every dog colour of the run), so frames stream
+        # through without buffering; a palette per frame would cost seven times as much
+        palette = "split[a][b];[a]trim=end_frame=1,palettegen=reserve_transparent=0[p];[b][p]paletteuse=dither=none"
         options = dict(codec="gif", pix_fmt_out="pal8", quality=None, output_params=["-vf", palette])
     else:
         # crf 25 keeps thin lines clean: 2,000 frames make about 4.5 MB
@@ -100,14 +101,12 @@ class _Painter:
         from matplotlib.lines import Line2D
         from matplotlib.patches import Circle, Rectangle
 
-        from shepherding.viz.frames import view_box
-
         self.f = f
         self.paths = trajectory.dogs  # every step, for trails
         self.fig = fig = Figure(figsize=(width / dpi, height / dpi), dpi=dpi)
         self.canvas = FigureCanvasAgg(fig)
         ax = fig.add_axes((0.01, 0.02, 0.66, 0.93))
-        x0, x1, y0, y1 = view_box(f)
+        x0, x1, y0, y1 = f.view
         ax.set_xlim(x0, x1)
         ax.set_ylim(y1, y0)  # screen coordinates: +y points south, so the goal is at the bottom
         ax.set_aspect("equal")
