@@ -96,3 +96,13 @@ def test_replay_of_2000_steps_frame_rate(browser_page, tmp_path):
     (shot.parent / "replay_fps.txt").write_text(line + "\n")  # next to the screenshots, in the test output
     assert frames > 0 and step > 0
     assert browser_page.errors == []
+
+
+def test_summary_shows_a_64_bit_seed_exactly(browser_page, short_replay, tmp_path):
+    import dataclasses
+
+    _, traj = short_replay
+    big = dataclasses.replace(traj, seed=2**63 - 25)  # store seeds are SHA-256-derived 63-bit integers
+    page = open_replay(browser_page, write_replay(big, tmp_path / "big.html"))
+    assert str(2**63 - 25) in page.text_content("#summary")
+    assert browser_page.errors == []

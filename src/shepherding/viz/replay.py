@@ -45,7 +45,8 @@ def _payload(trajectory: Trajectory, title: str) -> dict[str, Any]:
     f = frames(trajectory, every=1)
     return {
         "title": title,
-        "summary": summary(trajectory),
+        # 64-bit seeds lose digits as JavaScript numbers: the page shows them as text
+        "summary": {**summary(trajectory), "seed": str(trajectory.seed)},
         "steps": f.n_steps,
         "success": f.success,
         "n": int(f.sheep.shape[1]),
