@@ -92,5 +92,9 @@ def test_report_page_loads_in_chromium(reproduced, browser_page):
     assert len(images) >= len(FIGURES) and all(ok for _, ok in images), images
     assert page.locator("#claims-table tbody tr").count() == 30
     assert page.locator("#table3-table tbody tr").count() == 6
+    replay = next(f for f in page.frames if "/replays/" in f.url)  # the embedded player of a sample run
+    replay.wait_for_function("window.replay !== undefined && window.replay.framesDrawn > 0")
+    assert replay.evaluate("replay.nSteps") > 0
+    assert len(list((out / "report" / "replays").glob("*.html"))) == 6 * len(RATIOS) + 1  # Exp 1 samples + Exp 2
     browser_page.screenshot("report.png")
     assert browser_page.errors == []
