@@ -136,7 +136,7 @@ def fig7(
     for ax, tr, label in zip(axes, trajectories, labels, strict=True):
         ax.add_patch(plt.Circle(goal, goal_radius, color="green", alpha=0.15))
         for i in range(tr.sheep.shape[1]):
-            ax.plot(tr.sheep[:, i, 0], tr.sheep[:, i, 1], color="0.6", lw=0.3, alpha=0.5)
+            ax.plot(tr.sheep[:, i, 0], tr.sheep[:, i, 1], color="0.6", lw=0.3, alpha=0.5, rasterized=True)
         c = tr.centres
         ax.plot(c[:, 0], c[:, 1], color="k", lw=1.0)
         for m in range(tr.dogs.shape[1]):
