@@ -98,3 +98,17 @@ def test_report_page_loads_in_chromium(reproduced, browser_page):
     assert len(list((out / "report" / "replays").glob("*.html"))) == 6 * len(RATIOS) + 1  # Exp 1 samples + Exp 2
     browser_page.screenshot("report.png")
     assert browser_page.errors == []
+
+
+def test_reproduce_runs_the_sweeps_then_the_report_and_resumes(tmp_path):
+    cmd = [sys.executable, "-m", "shepherding", "reproduce", "--scale", "quick", "--only", "exp1", "--out",
+           str(tmp_path), "--no-replays", "--profile", "paper"]  # fmt: skip
+    first = subprocess.run(cmd, capture_output=True, text=True)
+    assert first.returncode == 0, first.stderr
+    n = experiment("exp1", "quick").n_runs
+    assert f"exp1: {n}/{n} runs stored ({n} this session" in first.stderr
+    assert (tmp_path / "report" / "index.html").exists() and not (tmp_path / "report" / "replays").exists()
+    again = subprocess.run(cmd, capture_output=True, text=True)
+    assert again.returncode == 0 and f"exp1: {n}/{n} runs stored (0 this session" in again.stderr
+    page = (tmp_path / "report" / "index.html").read_text()
+    assert "Not run: no exp0 store found" in page and "Not run: no exp2 store found" in page
