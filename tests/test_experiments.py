@@ -180,3 +180,16 @@ def test_a_run_that_raises_is_stored_as_an_error(monkeypatch):
     assert [r["run_id"] for r in rows] == [r.run_id for r in runs]
     assert rows[1]["error"] == "RuntimeError: boom" and rows[1]["success"] is False
     assert rows[0]["error"] is None and rows[2]["error"] is None and rows[0]["steps"] >= 1
+
+
+def test_example_experiment_files_load():
+    from pathlib import Path
+
+    from shepherding.experiments import load_toml
+
+    examples = sorted((Path(__file__).parent.parent / "examples").glob("*.toml"))
+    assert examples
+    for path in examples:
+        spec = load_toml(path)
+        assert spec.n_runs > 0
+    assert load_toml(examples[0]).n_runs == 10 * 51 * 10  # exp2-p1-10seeds: M x density x seeds
