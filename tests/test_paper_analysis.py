@@ -228,6 +228,10 @@ def test_exp2_analysis_and_claims_on_a_hand_made_grid():
     assert fc.sr100.tolist() == pytest.approx([0.8, 4.8, 9.8])
     assert fc.loc[1, "paper_sr90"] == 0.2 and fc.loc[1, "diff_sr90"] == pytest.approx(0.6)
     assert a["all_fail_P1"].set_index("n_dogs").ours[1] == pytest.approx(1.0)
+    ph = a["phase"].set_index("n_dogs")
+    assert ph.paper_breakpoint[1] == 4.0 and np.isnan(ph.paper_breakpoint[5])  # Fig. 9a: M = 1-3 and 8-10
+    assert ph.paper_sr_below_90_from[1] == pytest.approx(0.4) and ph.paper_mean_le_2000_up_to[10] == 7.0
+    assert ph.sr_below_90_from[1] == pytest.approx(1.0)  # our curve: 100% below 1%, 0% from 1%
     claims = check_claims({"exp2": a})
     assert len(claims) == 10 + 10 and claims.holds.isna().sum() == 7  # Table 4 rows for M = 2-4, 6-9
     by = dict(zip(claims.claim, claims.holds, strict=True))

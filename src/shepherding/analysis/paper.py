@@ -78,6 +78,8 @@ def analyse_exp2(runs: pd.DataFrame, n_boot: int = 200) -> dict[str, pd.DataFram
         t4[f"diff_{target}"] = t4[target] - t4[f"paper_{target}"]
     p1 = runs[runs.pattern == "P1"]
     phase = phase_transition(p1, n_boot=n_boot) if not p1.empty else pd.DataFrame()
+    if not phase.empty:
+        phase = _with_paper_phase(phase, paper)
     fails = []
     text = pub.published()["exp2_multi_dog"]["text_P1_fig8a_all30_fail_density_percent"]
     for m, g in p1.groupby("n_dogs"):
@@ -91,6 +93,23 @@ def analyse_exp2(runs: pd.DataFrame, n_boot: int = 200) -> dict[str, pd.DataFram
         "phase": phase,
         "all_fail_P1": pd.DataFrame(fails),
     }
+
+
+def _with_paper_phase(phase: pd.DataFrame, t4: dict) -> pd.DataFrame:
+    """The paper's numbers beside ours: Fig. 9a's gradient break (≈4% for M = 1-3 and 8-10), the density up to
+    which its mean stays within 2000 steps (M = 1, 5, 10), and where SR first drops below 90% (its Table 4
+    SR >= 90% threshold plus one 0.2% step)."""
+    ex2 = pub.published()["exp2_multi_dog"]
+    brk = 100 * ex2["phase_transition"]["fig9a_gradient_break_density"]
+    within = {int(k[1:]): v for k, v in ex2["fig9a_P1_mean_completion_le_2000_steps_up_to_density_percent"].items()}
+    out = phase.copy()
+    m = out.n_dogs.astype(int)
+    out["paper_breakpoint"] = [brk if k in (1, 2, 3, 8, 9, 10) else np.nan for k in m]
+    out["diff_breakpoint"] = out.breakpoint - out.paper_breakpoint
+    out["paper_mean_le_2000_up_to"] = [within.get(k, np.nan) for k in m]
+    sr90 = [_paper_t4(t4.get(k, {}).get("sr90")) for k in m]
+    out["paper_sr_below_90_from"] = [v + 0.2 if v < 10 else np.nan for v in sr90]  # ">10": never below
+    return out
 
 
 def _paper_t4(v) -> float:
