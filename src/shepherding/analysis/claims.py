@@ -17,6 +17,8 @@ import pandas as pd
 
 from shepherding.analysis import published as pub
 
+TREND = -0.5  # a rank correlation at least this strong counts as "decreases with M"
+
 
 @dataclass(frozen=True)
 class Claim:
@@ -271,7 +273,7 @@ def exp2_claims(a: dict[str, pd.DataFrame]) -> list[Claim]:
         slopes = pooled.groupby("n_dogs").apply(lambda g: np.polyfit(g.density * 100, g.success_rate, 1)[0],
                                                 include_groups=False)  # fmt: skip
         rho = spearman(slopes.index, slopes.abs())
-        return bool(rho < 0), f"|slope| of SR per pp vs M: {_list(slopes.abs(), 3)}; Spearman {rho:.2f}"
+        return bool(rho <= TREND), f"|slope| of SR per pp vs M: {_list(slopes.abs(), 3)}; Spearman {rho:.2f}"
 
     def time_linear_smaller_slope():
         g = p1.groupby("n_dogs")
@@ -279,7 +281,7 @@ def exp2_claims(a: dict[str, pd.DataFrame]) -> list[Claim]:
         rho = spearman(slopes.index, slopes)
         gains = -np.diff(g.mean_steps.mean().to_numpy())
         diminishing = len(gains) < 2 or gains[-1] < gains[0]
-        return bool(rho < 0 and diminishing), (
+        return bool(rho <= TREND and diminishing), (
             f"P1 slope of mean T per pp vs M: {_list(slopes, 0)}; Spearman {rho:.2f}; "
             f"gain of one more dog, first vs last: {gains[0] if len(gains) else float('nan'):.0f} vs "
             f"{gains[-1] if len(gains) else float('nan'):.0f} steps"
@@ -308,9 +310,9 @@ def exp2_claims(a: dict[str, pd.DataFrame]) -> list[Claim]:
                decreases_with_density),
         _check("exp2", ex2["qualitative"][1], "range over patterns of the mean SR at most 0.15 for every M",
                pattern_little_difference),
-        _check("exp2", ex2["qualitative"][2], "Spearman(M, |slope of SR vs density|) < 0", slope_decreases),
+        _check("exp2", ex2["qualitative"][2], f"Spearman(M, |slope of SR vs density|) <= {TREND}", slope_decreases),
         _check("exp2", ex2["qualitative"][3],
-               "Spearman(M, slope of P1 mean T vs density) < 0, and the first extra dog gains more than the last",
+               f"Spearman(M, slope of P1 mean T vs density) <= {TREND}; the first extra dog gains more than the last",
                time_linear_smaller_slope),
         *t4_claims,
     ]  # fmt: skip
