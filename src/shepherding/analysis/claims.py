@@ -191,8 +191,8 @@ def exp2_claims(a: dict[str, pd.DataFrame]) -> list[Claim]:
     phase = a["phase"].set_index("n_dogs") if not a["phase"].empty else pd.DataFrame()
     p1 = by_pattern[by_pattern.pattern == "P1"]
     ex2 = pub.published()["exp2_multi_dog"]
-    step = _grid_step(pooled.density)
-    grid = np.unique(np.round(100 * pooled.density.to_numpy(float), 6))
+    grid = np.unique(np.round(100 * pooled.density.to_numpy(float), 6))  # densities in percent
+    step = float(np.min(np.diff(grid))) if grid.size > 1 else 0.0
     tol = max(0.4, step)  # two of the paper's 0.2% steps, or one of ours when our grid is coarser
 
     def transition_range():
@@ -359,16 +359,21 @@ def _match(ours, paper, grid: np.ndarray, tol: float) -> bool:
     return abs(float(ours) - target) <= tol + 1e-9
 
 
-def _grid_step(densities: pd.Series) -> float:
-    d = np.unique(np.round(100 * densities.to_numpy(float), 6))
-    return float(np.min(np.diff(d))) if d.size > 1 else 0.0
-
-
 def _share_more_dogs_help(pooled: pd.DataFrame) -> float:
     wide = pooled.pivot_table(index="density", columns="n_dogs", values="success_rate")
     ms = sorted(wide.columns)
     pairs = [(wide[b] >= wide[a]).to_numpy() for a, b in itertools.pairwise(ms)]
     return float(np.mean(np.concatenate(pairs))) if pairs else float("nan")
+
+
+def claim_counts(claims: pd.DataFrame) -> dict[str, int]:
+    """How many claims hold, do not hold, and cannot be checked (``holds`` is True / False / None)."""
+    verdicts = claims.holds.tolist() if len(claims) else []
+    return {
+        "holds": sum(v is True for v in verdicts),
+        "fails": sum(v is False for v in verdicts),
+        "unchecked": sum(v is None or v != v for v in verdicts),  # None, or NaN after a CSV round trip
+    }
 
 
 def check_claims(analyses: dict[str, dict[str, pd.DataFrame]]) -> pd.DataFrame:

@@ -34,15 +34,22 @@ class LinearFit:
 
 @dataclass(frozen=True)
 class ParabolaFit:
-    """y2 = a3 (x - a4)^2 + a5 (a4 is the ratio of fastest completion when a3 > 0)."""
+    """y2 = a3 (x - a4)^2 + a5 (a4 is the ratio of fastest completion when a3 > 0).
+
+    ``poly`` (c2, c1, c0), when the fit made it, is the same curve as a polynomial: it still evaluates when the
+    fitted quadratic is a straight line and the vertex form is undefined."""
 
     a3: float
     a4: float
     a5: float
     rmse: float
+    poly: tuple[float, float, float] | None = None
 
     def __call__(self, x):
-        return self.a3 * (np.asarray(x, dtype=float) - self.a4) ** 2 + self.a5
+        x = np.asarray(x, dtype=float)
+        if self.poly is not None:
+            return np.polyval(self.poly, x)
+        return self.a3 * (x - self.a4) ** 2 + self.a5
 
 
 def fit_linear(x: Sequence[float], y: Sequence[float]) -> LinearFit:
@@ -57,12 +64,12 @@ def fit_parabola(x: Sequence[float], y: Sequence[float]) -> ParabolaFit:
     x, y = np.asarray(x, float), np.asarray(y, float)
     if np.unique(x).size < 3:
         raise ValueError("a parabolic fit needs at least three distinct x values")
-    c2, c1, c0 = np.polyfit(x, y, 2)
-    rmse = _rmse(y - np.polyval([c2, c1, c0], x))
+    c2, c1, c0 = (float(c) for c in np.polyfit(x, y, 2))
+    poly = (c2, c1, c0)
+    rmse = _rmse(y - np.polyval(poly, x))
     if abs(c2) < 1e-12:  # a straight line: the vertex is at infinity
-        return ParabolaFit(0.0, float("nan"), float("nan"), rmse)
-    a4 = -c1 / (2 * c2)
-    return ParabolaFit(float(c2), float(a4), float(c0 - c1 * c1 / (4 * c2)), rmse)
+        return ParabolaFit(0.0, float("nan"), float("nan"), rmse, poly)
+    return ParabolaFit(c2, -c1 / (2 * c2), c0 - c1 * c1 / (4 * c2), rmse, poly)
 
 
 def table3(
@@ -97,11 +104,7 @@ def table3(
             r = runs[runs.pattern == pattern]
             steps = r.steps.to_numpy(float)
             rows[-1]["lin_rmse_runs"] = _rmse(steps - lin(r[x]))
-            if g[x].nunique() >= 3:  # the quadratic itself: its vertex form is undefined when it is a line
-                quad = np.polyfit(g[x].to_numpy(float), g[y].to_numpy(float), 2)
-                rows[-1]["par_rmse_runs"] = _rmse(steps - np.polyval(quad, r[x].to_numpy(float)))
-            else:
-                rows[-1]["par_rmse_runs"] = float("nan")
+            rows[-1]["par_rmse_runs"] = _rmse(steps - par(r[x]))
     return pd.DataFrame(rows)
 
 

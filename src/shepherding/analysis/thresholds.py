@@ -10,6 +10,9 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numpy as np
+import pandas as pd
+
 TARGETS = {
     "sr100": lambda sr: sr >= 1.0 - 1e-12,
     "sr90": lambda sr: sr >= 0.9 - 1e-12,
@@ -48,15 +51,12 @@ def display(value: float | None, densities: Sequence[float]) -> str:
     return f"{value:g}"
 
 
-def table4(runs, pattern_sets: dict[str, Sequence[str]] | None = None):
+def table4(runs: pd.DataFrame, pattern_sets: dict[str, Sequence[str]] | None = None) -> pd.DataFrame:
     """Table 4 from Exp 2 runs: one row per (pattern set, definition, n_dogs) with a column per target
     (threshold in percent, NaN for '-'; every density qualifying gives the largest density) and its
     ``<target>_display`` string. Success rates are pooled over the patterns of the set.
 
     Default pattern sets: ``P1`` and ``pooled`` (every pattern in the runs)."""
-    import numpy as np
-    import pandas as pd
-
     if pattern_sets is None:
         pattern_sets = {"P1": ["P1"], "pooled": sorted(runs.pattern.unique())}
     rows = []

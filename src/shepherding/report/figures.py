@@ -19,6 +19,7 @@ import pandas as pd
 from shepherding.analysis import published as pub
 from shepherding.analysis.dispersion import SUBSETS, top_fraction
 from shepherding.analysis.fits import LinearFit, ParabolaFit, TwoSegmentFit
+from shepherding.viz.frames import scenario_of, view_box
 
 PATTERNS = pub.PATTERNS
 VARIANT_LABEL = {"proposed": "Proposed", "strombom-n/2": "Strömbom n = N/2", "strombom-3n/4": "Strömbom n = 3N/4"}
@@ -115,24 +116,19 @@ def fig6(values: dict[str, np.ndarray], subset: str):
     return fig
 
 
-def fig7(
-    trajectories: Sequence,
-    labels: Sequence[str],
-    ncols: int = 3,
-    field: float = 50.0,
-    goal=(25.0, 50.0),
-    goal_radius: float = 10.0,
-):
+def fig7(trajectories: Sequence, labels: Sequence[str], ncols: int = 3):
     """Trajectory footprints: each sample run's sheep paths (grey), flock centre (black) and dog path (colour).
 
-    Drawn in the spec's screen coordinates (+y points south, as in the replay and the videos): the field
-    [0, L]^2 outlined, the goal disc on its south edge; the view widens to whatever the agents reached."""
+    Drawn in the spec's screen coordinates (+y points south), in the view the replay and the videos use
+    (:func:`shepherding.viz.frames.view_box`), squared and shared by every panel so footprints compare at
+    one scale."""
+    arena = scenario_of(trajectories[0]).arena
+    field, goal, goal_radius = arena.size, arena.goal, arena.goal_radius
     fig, axes = _panels(len(trajectories), ncols=ncols, size=(3.3, 3.3))
-    # One square view for every panel, so footprints compare at the same scale.
-    pts = np.concatenate([np.concatenate([t.sheep.reshape(-1, 2), t.dogs.reshape(-1, 2)]) for t in trajectories])
-    lo = np.minimum(pts.min(axis=0), [0.0, 0.0]) - 2
-    hi = np.maximum(pts.max(axis=0), [field, goal[1] + goal_radius]) + 2
-    side = max(hi - lo)
+    sheep = np.concatenate([t.sheep.reshape(-1, 2) for t in trajectories])
+    dogs = np.concatenate([t.dogs.reshape(-1, 2) for t in trajectories])
+    x0, x1, y0, y1 = view_box(sheep, dogs, field, goal, goal_radius)
+    side = max(x1 - x0, y1 - y0)
     for ax, tr, label in zip(axes, trajectories, labels, strict=True):
         ax.add_patch(plt.Circle(goal, goal_radius, color="green", alpha=0.15))
         for i in range(tr.sheep.shape[1]):
@@ -145,7 +141,7 @@ def fig7(
             ax.scatter(tr.obstacles[:, 0], tr.obstacles[:, 1], s=4, color="brown", marker="s")
         ax.scatter(tr.sheep[0, :, 0], tr.sheep[0, :, 1], s=2, color="C0", zorder=3)
         ax.add_patch(plt.Rectangle((0, 0), field, field, fill=False, lw=0.6, color="0.3"))
-        ax.set(xlim=(lo[0], lo[0] + side), ylim=(lo[1] + side, lo[1]), aspect="equal", xticks=[], yticks=[])
+        ax.set(xlim=(x0, x0 + side), ylim=(y0 + side, y0), aspect="equal", xticks=[], yticks=[])
         ax.set_title(f"{label}: {'success' if tr.success else 'fail'} at {tr.steps}", fontsize=8)
     fig.suptitle("Fig. 7: trajectory footprints (sheep grey, flock centre black, dog coloured)")
     fig.tight_layout(rect=(0, 0, 1, 0.97))

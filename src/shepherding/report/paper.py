@@ -15,7 +15,7 @@ from pathlib import Path
 import pandas as pd
 
 from shepherding.analysis import published as pub
-from shepherding.analysis.claims import check_claims
+from shepherding.analysis.claims import check_claims, claim_counts
 from shepherding.analysis.dispersion import dispersion_values
 from shepherding.analysis.paper import TABLE3_COLUMNS, analyse_exp0, analyse_exp1, analyse_exp2
 from shepherding.analysis.thresholds import TARGETS
@@ -124,11 +124,7 @@ def write_report(folder: str | Path, *, replays: bool = True, progress: Callable
         json.dumps(
             {
                 "experiments": sorted(stores),
-                "claims": {
-                    "holds": int((claims.holds == True).sum()),  # noqa: E712 (object column of True/False/None)
-                    "fails": int((claims.holds == False).sum()),  # noqa: E712
-                    "unchecked": int(claims.holds.isna().sum()),
-                },
+                "claims": claim_counts(claims),
                 "figures": sorted(rep.figures),
                 "tables": sorted(rep.tables),
             },
@@ -321,11 +317,10 @@ def _exp2(a: dict | None, store: Store | None, rep: Report, replays: bool) -> st
 def _claims(claims: pd.DataFrame, rep: Report) -> str:
     if claims.empty:
         return "<p>No experiment to check.</p>"
-    holds = int((claims.holds == True).sum())  # noqa: E712
-    fails = int((claims.holds == False).sum())  # noqa: E712
-    na = int(claims.holds.isna().sum())
+    c = claim_counts(claims)
     return (
-        f"<p><b>{holds}</b> hold, <b>{fails}</b> do not hold, <b>{na}</b> cannot be checked from these runs "
+        f"<p><b>{c['holds']}</b> hold, <b>{c['fails']}</b> do not hold, <b>{c['unchecked']}</b> cannot be checked "
+        "from these runs "
         f"(out of {len(claims)}).</p>" + claims_table(claims) + rep.csv(claims, "claims")
     )
 

@@ -46,18 +46,13 @@ def trajectories(runs: Sequence[RunSpec], cache: Path) -> list[Trajectory]:
     from shepherding.simulate import simulate
 
     cache.mkdir(parents=True, exist_ok=True)
-    out: list[Trajectory | None] = []
-    todo = []
-    for i, r in enumerate(runs):
+    out = []
+    for r in runs:  # one at a time: recording buffers are sized by the cap
         path = cache / f"{r.run_id[:16]}.npz"
         if path.exists():
             out.append(Trajectory.load(path))
         else:
-            out.append(None)
-            todo.append(i)
-    for i in todo:  # one at a time: recording buffers are sized by the cap
-        r = runs[i]
-        tr = simulate(r.scenario, [r.seed], record=True).trajectories[0]
-        tr.save(cache / f"{r.run_id[:16]}.npz")
-        out[i] = tr
-    return out  # type: ignore[return-value]
+            tr = simulate(r.scenario, [r.seed], record=True).trajectories[0]
+            tr.save(path)
+            out.append(tr)
+    return out
