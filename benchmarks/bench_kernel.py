@@ -42,7 +42,8 @@ import numba
 import numpy as np
 
 from shepherding import ArenaParams, Results, Scenario, Switches, simulate
-from shepherding.engine.reference import EnvState, reference_step
+from shepherding.engine.reference import EnvState
+from shepherding.reference import reference_step
 from shepherding.simulate import initial_state
 
 TARGET_F64 = 9_000.0  # env-steps/s per core

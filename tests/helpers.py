@@ -6,9 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from shepherding.engine.kernels import step_batch
-from shepherding.engine.layout import pack
-from shepherding.engine.reference import EnvState, reference_step
+from shepherding.engine.reference import EnvState
+from shepherding.kernels import kernel, pack
+from shepherding.reference import reference_step
 from shepherding.scenario import Scenario
 
 
@@ -29,7 +29,8 @@ def kernel_steps(
 ) -> list[Stepped]:
     """Advance a batch with the kernel, feeding ``draws[e][t] = (us, ud, ug)`` at step t."""
     b = len(states)
-    prm, iprm = pack(scenarios, dtype)
+    rows = pack(scenarios, dtype)
+    step_batch = kernel(scenarios[0]).step_batch
     x = np.ascontiguousarray([s.sheep[:, 0] for s in states], dtype=dtype)
     y = np.ascontiguousarray([s.sheep[:, 1] for s in states], dtype=dtype)
     vx = np.ascontiguousarray([s.heading[:, 0] for s in states], dtype=dtype)
@@ -40,14 +41,15 @@ def kernel_steps(
     ox = np.ascontiguousarray([s.obstacles[:, 0] for s in states], dtype=dtype).reshape(b, k)
     oy = np.ascontiguousarray([s.obstacles[:, 1] for s in states], dtype=dtype).reshape(b, k)
     m = states[0].dogs.shape[0]
+    n = states[0].sheep.shape[0]
     tx = np.zeros((b, m), dtype=dtype)
     ty = np.zeros((b, m), dtype=dtype)
     mode = np.zeros((b, m), dtype=np.int64)
     for t in range(len(draws[0])):
         us = np.ascontiguousarray([d[t][0] for d in draws], dtype=dtype)
         ud = np.ascontiguousarray([d[t][1] for d in draws], dtype=dtype)
-        ug = np.ascontiguousarray([d[t][2] for d in draws], dtype=dtype)
-        step_batch(prm, iprm, x, y, vx, vy, bx, by, ox, oy, us, ud, ug, tx, ty, mode)
+        ug = np.ascontiguousarray([np.reshape(d[t][2], (n, -1)) for d in draws], dtype=dtype)
+        step_batch(*rows, x, y, vx, vy, bx, by, ox, oy, us, ud, ug, tx, ty, mode)
     return [
         Stepped(
             np.stack([x[e], y[e]], 1).astype(float),

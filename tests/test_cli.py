@@ -130,11 +130,11 @@ def test_sweep_eta_leaves_out_the_compile_and_says_compiling(monkeypatch, capsys
 
     seen = []
 
-    def slow_compile(dtype="float64"):
+    def slow_compile(dtype="float64", scenarios=None):
         seen.append(cli_module._SweepProgress.eta.text(0, 100))
         time.sleep(3.0)
 
-    monkeypatch.setattr("shepherding.engine.jit.kernels_cached", lambda: False)
+    monkeypatch.setattr("shepherding.kernels.cached", lambda scenario, dtype="float64": False)
     monkeypatch.setattr(importlib.import_module("shepherding.simulate"), "prepare_kernels", slow_compile)
     cli_module._SweepProgress.start(100, 0)
     time.sleep(0.2)

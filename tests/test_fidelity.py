@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 
 from shepherding import Scenario, Switches, simulate
-from shepherding.engine.layout import F_ST_FN, F_ST_PD, F_ST_RA, F_ST_STALL, pack
 from shepherding.engine.reference import EnvState
 from shepherding.engine.rng import SharedStream
 from shepherding.init.patterns import PATTERNS
+from shepherding.kernels import pack
+from shepherding.models.strombom import flock, shepherd
 from shepherding.simulate import initial_state
 
 from helpers import kernel_steps, reference_steps
@@ -25,11 +26,12 @@ def test_strombom_ra_sets_every_range_it_scales(profile, ra):
     n = 50
     sc = Scenario(model="strombom", n_sheep=n, profile=profile)
     assert sc.strombom_ra == ra
-    prm, _ = pack([sc], np.float64)
-    assert prm[0, F_ST_RA] == pytest.approx(ra)  # sheep-sheep repulsion and the collecting offset
-    assert prm[0, F_ST_FN] == pytest.approx(ra * n ** (2 / 3))  # f(N)
-    assert prm[0, F_ST_PD] == pytest.approx(ra * math.sqrt(n))  # driving offset
-    assert prm[0, F_ST_STALL] == pytest.approx(3 * ra)  # stall radius
+    rows = pack([sc], np.float64)
+    assert rows.fprm[0, flock.RA] == pytest.approx(ra)  # sheep-sheep repulsion
+    assert rows.sprm[0, shepherd.RA] == pytest.approx(ra)  # the collecting offset
+    assert rows.sprm[0, shepherd.FN] == pytest.approx(ra * n ** (2 / 3))  # f(N)
+    assert rows.sprm[0, shepherd.PD] == pytest.approx(ra * math.sqrt(n))  # driving offset
+    assert rows.sprm[0, shepherd.STALL] == pytest.approx(3 * ra)  # stall radius
 
 
 def test_strombom_range_follows_the_sheep_avoidance_range():

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from shepherding import DogParams, Scenario, SheepParams, StrombomParams, Switches
-from shepherding.engine.layout import role_name
+from shepherding.engine.world import role_name
 
 from helpers import one_step, unit
 

@@ -16,9 +16,17 @@ import tracemalloc
 import numpy as np
 import pytest
 
-from shepherding import Scenario, simulate
+from shepherding import (
+    ArenaParams,
+    DispersionParams,
+    DogParams,
+    Scenario,
+    SheepParams,
+    StrombomParams,
+    Switches,
+    simulate,
+)
 from shepherding.limits import MAX_LENGTH, WORK_LIMITS, LimitError
-from shepherding.params import ArenaParams, DispersionParams, DogParams, SheepParams, StrombomParams, Switches
 
 simulate_module = importlib.import_module("shepherding.simulate")  # the module (the package exports the function)
 GROUPS = (SheepParams, DogParams, StrombomParams, ArenaParams, DispersionParams, Switches)
@@ -256,9 +264,11 @@ def test_buffers_grow_with_the_steps_run_not_the_cap():
 
 
 def test_kernel_finite_check_stops_the_run_at_the_step():
-    args, _ = simulate_module._kernel_args([Scenario(n_sheep=10, max_steps=50)] * 2, [0, 1], np.float64, False)
+    scenarios = [Scenario(n_sheep=10, max_steps=50)] * 2
+    args, _ = simulate_module._kernel_args(scenarios, [0, 1], np.float64, False)
     args.x[0, 3] = np.inf  # every later position of that run is inf or NaN
-    args = simulate_module._run_pieces(args, [Scenario(n_sheep=10, max_steps=50)] * 2, None)
+    module = simulate_module.prepare(scenarios[0])
+    args = simulate_module._run_pieces(module, args, scenarios, [0, 1], None)
     assert args.bad.tolist()[0] == 1 and args.bad[1] == -1
     assert not args.success[0] and args.steps[0] == 1 and args.steps[1] > 1
 
@@ -276,13 +286,13 @@ def test_non_finite_runs_carry_an_error_through_results_and_the_store(monkeypatc
 
     monkeypatch.setattr(simulate_module, "initial_batch", poisoned)
     res = simulate(Scenario(n_sheep=10, max_steps=50), seeds=[0, 1])
-    assert res.errors == ["non-finite positions at step 1", None]
+    assert res.errors == ["non-finite positions at step 1 (strategy 'elfiqi')", None]
     rows = res.records()
-    assert rows[0]["error"] == "non-finite positions at step 1" and not rows[0]["success"]
+    assert rows[0]["error"] == "non-finite positions at step 1 (strategy 'elfiqi')" and not rows[0]["success"]
     assert rows[1]["error"] is None
     spec = ExperimentSpec(name="x", replicates=2, base={"n_sheep": 10, "max_steps": 50})
     stored = run_chunk(spec.name, list(spec.runs()))
-    assert [r["error"] for r in stored] == ["non-finite positions at step 1", None]
+    assert [r["error"] for r in stored] == ["non-finite positions at step 1 (strategy 'elfiqi')", None]
 
 
 def test_strong_parameters_at_their_bounds_stay_finite():

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from shepherding.params import ArenaParams, DispersionParams, DogParams, SheepParams, StrombomParams, Switches
+from shepherding import ArenaParams, DispersionParams, DogParams, SheepParams, StrombomParams, Switches
 from shepherding.profiles import PROFILES, PURPOSE
 from shepherding.scenario import Scenario
 
@@ -80,8 +80,10 @@ def literal(text: str):
 
 def default_of(cls_name: str, field: str):
     if cls_name == "Scenario":
-        assert field in {f.name for f in dataclasses.fields(Scenario)}, f"Scenario has no field {field!r}"
-        return getattr(Scenario(), field)
+        fields = {f.name: f for f in dataclasses.fields(Scenario)}
+        assert field in fields, f"Scenario has no field {field!r}"
+        declared = fields[field].default  # as written, before __post_init__ resolves it ("auto")
+        return getattr(Scenario(), field) if declared is dataclasses.MISSING else declared
     assert cls_name in PARAM_CLASSES, f"parameter table row names unknown class {cls_name!r}"
     cls = PARAM_CLASSES[cls_name]
     assert field in {f.name for f in dataclasses.fields(cls)}, f"{cls_name} has no field {field!r}"

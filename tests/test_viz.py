@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 
 from shepherding import Scenario, Trajectory, simulate
-from shepherding.engine.layout import role_name
+from shepherding.engine.world import role_name
 from shepherding.viz import frames, replay_html, write_replay, write_video
 from shepherding.viz.frames import (
     COLLECT_COLOUR,

@@ -8,15 +8,10 @@ Quick start::
     df = res.to_pandas()
 """
 
-from shepherding.params import (
-    ArenaParams,
-    DispersionParams,
-    DogParams,
-    SheepParams,
-    StrombomParams,
-    Switches,
-    flock_radius,
-)
+from shepherding.engine.contract import Strategy, StrategyError
+from shepherding.models.elfiqi.params import DogParams, SheepParams
+from shepherding.models.strombom.params import StrombomParams
+from shepherding.params import ArenaParams, DispersionParams, Switches, flock_radius
 from shepherding.results import Results, Trajectory
 from shepherding.scenario import MODELS, Scenario
 from shepherding.simulate import simulate
@@ -31,6 +26,8 @@ __all__ = [
     "Results",
     "Scenario",
     "SheepParams",
+    "Strategy",
+    "StrategyError",
     "StrombomParams",
     "Switches",
     "Trajectory",

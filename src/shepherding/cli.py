@@ -6,15 +6,15 @@ import json
 import os
 import sys
 import time
-from typing import Any
 
 import click
 
 from shepherding.experiments.interrupt import SweepInterrupted
-from shepherding.init.patterns import PATTERNS
-from shepherding.limits import MAX_DOGS, MAX_SEED, MAX_SEEDS, MAX_SHEEP, MAX_STEPS, MAX_THREADS
-from shepherding.profiles import DEFAULT_PROFILE, PROFILES, qualify
+from shepherding.limits import MAX_SEED, MAX_SEEDS, MAX_THREADS
+from shepherding.options import OPTION_OF_FIELD, SET_OPTION, build_scenario, parse_sets, scenario_options
+from shepherding.profiles import PROFILES
 from shepherding.results import json_safe
+from shepherding.viz.cli import animate
 
 
 @click.group(
@@ -24,132 +24,6 @@ from shepherding.results import json_safe
 @click.version_option(package_name="shepherding", message="%(version)s")
 def app() -> None:
     """Reactive swarm shepherding (El-Fiqi et al. 2020; Strömbom et al. 2014)."""
-
-
-def _parse_value(text: str) -> Any:
-    low = text.strip().lower()
-    if low in ("true", "yes", "on"):
-        return True
-    if low in ("false", "no", "off"):
-        return False
-    for kind in (int, float):
-        try:
-            return kind(text)
-        except ValueError:
-            pass
-    return text
-
-
-def parse_sets(items: tuple[str, ...] | list[str]) -> dict[str, Any]:
-    """``["switches.decay_k=2", "dog.r2=5"]`` -> ``{"switches.decay_k": 2, "dog.r2": 5}``."""
-    out: dict[str, Any] = {}
-    for item in items:
-        if "=" not in item:
-            raise click.BadParameter(f"{item!r} is not KEY=VALUE", param_hint="'--set'")
-        key, value = item.split("=", 1)
-        out[qualify(key.strip())] = _parse_value(value)
-    return out
-
-
-def _parse_cells(text: str) -> tuple[int, ...]:
-    try:
-        return tuple(int(c) for c in text.replace(" ", "").split(",") if c)
-    except ValueError:
-        raise click.BadParameter(
-            f"{text!r} is not a comma-separated list of cells 0..24", param_hint="'--cells'"
-        ) from None
-
-
-class CaselessChoice(click.Choice):
-    """A case-insensitive choice whose help and errors show the choices as written (P1|...|P6), not casefolded."""
-
-    def __init__(self, choices) -> None:
-        super().__init__(list(choices), case_sensitive=False)
-
-    def get_metavar(self, param: click.Parameter, ctx: click.Context | None = None) -> str:
-        return f"[{'|'.join(map(str, self.choices))}]"
-
-    def get_invalid_choice_message(self, value: Any, ctx: click.Context | None = None) -> str:
-        return f"{value!r} is not one of {', '.join(map(repr, self.choices))} (any case)."
-
-
-PROFILE_OPTION = click.option(
-    "--profile", type=click.Choice(list(PROFILES)), default=DEFAULT_PROFILE, show_default=True,
-    help="Reading of the paper: every switch at once (paper = the published results; docs/model.md#profiles).",
-)  # fmt: skip
-SET_OPTION = click.option(
-    "--set", "sets", multiple=True, metavar="KEY=VALUE",
-    help="Override a switch or any parameter on top of the profile, e.g. --set decay_k=2 --set dog.r2=5.",
-)  # fmt: skip
-
-
-def scenario_options(f):
-    """The scenario options shared by every command that simulates."""
-    options = [
-        click.option("--model", type=click.Choice(["elfiqi", "strombom"]), default="elfiqi", show_default=True,
-                     help="The paper's proposed model or the Strömbom 2014 baseline."),
-        click.option("--sheep", type=click.IntRange(1, MAX_SHEEP), default=100, show_default=True,
-                     help="Number of sheep N."),
-        click.option("--dogs", type=click.IntRange(1, MAX_DOGS), default=1, show_default=True,
-                     help="Number of sheepdogs M."),
-        click.option("--speed-ratio", type=click.FloatRange(min=0.0, min_open=True), default=1.5, show_default=True,
-                     help="Dog/sheep speed ratio S_beta/S_pi."),
-        click.option("--pattern", type=CaselessChoice(PATTERNS), default="P1",
-                     show_default=True, help="Initial sheep pattern."),
-        click.option("--cells", default=None, help="Custom start cells 0..24 of the 5x5 grid, e.g. '0,4,20,24'."),
-        click.option("--density", type=click.FloatRange(0.0, 1.0), default=0.0, show_default=True,
-                     help="Obstacle density rho (0.01 = 1%)."),
-        click.option("--max-steps", type=click.IntRange(1, MAX_STEPS), default=2000, show_default=True,
-                     help="Step cap T_max."),
-        click.option("--dog-start", type=click.Choice(["auto", "fixed", "box"]), default="auto", show_default=True,
-                     help="Dog start: fixed <25,47>, uniform in the dog box, or auto (fixed for one dog)."),
-        PROFILE_OPTION,
-        SET_OPTION,
-    ]  # fmt: skip
-    for option in reversed(options):
-        f = option(f)
-    return f
-
-
-def build_scenario(model, sheep, dogs, speed_ratio, pattern, cells, density, max_steps, dog_start, profile, sets):
-    from shepherding.scenario import Scenario
-
-    changes: dict[str, Any] = dict(
-        profile=profile,
-        model=model,
-        n_sheep=sheep,
-        n_dogs=dogs,
-        speed_ratio=speed_ratio,
-        pattern=_parse_cells(cells) if cells else pattern.upper(),
-        density=density,
-        max_steps=max_steps,
-        **({} if dog_start == "auto" else {"dog_start": dog_start}),  # "auto" lets the profile decide
-    )
-    changes.update(parse_sets(sets))
-    # a field given with --set is reported as the user typed it, not as the option it would otherwise come from
-    typed = {qualify(item.split("=", 1)[0].strip()): item for item in sets}
-    try:
-        return Scenario().replace(**changes)
-    except ValueError as e:
-        field = str(e).split("=", 1)[0].split(" ", 1)[0]
-        if field in typed:
-            hint = f"'--set {typed[field]}'"
-        else:
-            hint = OPTION_OF_FIELD.get(field) or ("'--set'" if sets or "." in field else None)
-        raise click.BadParameter(str(e), param_hint=hint) from None
-
-
-OPTION_OF_FIELD = {
-    "model": "'--model'",
-    "n_sheep": "'--sheep'",
-    "n_dogs": "'--dogs'",
-    "speed_ratio": "'--speed-ratio'",
-    "pattern": "'--pattern' / '--cells'",
-    "density": "'--density'",
-    "max_steps": "'--max-steps'",
-    "dog_start": "'--dog-start'",
-    "profile": "'--profile'",
-}
 
 
 @app.command()
@@ -256,18 +130,20 @@ class _Eta:
         self.compiling = False
         self.ready = time.perf_counter()
 
-    def prepare(self, console, dtype: str = "float64", quiet: bool = False, on_compile=None) -> None:
+    def prepare(self, console, dtype: str = "float64", quiet: bool = False, on_compile=None, scenarios=None) -> None:
         """Compile (or load) the kernels now, in the foreground, and start the clock once they are ready."""
-        from shepherding.engine.jit import kernels_cached
+        from shepherding.kernels import cached
+        from shepherding.scenario import Scenario
         from shepherding.simulate import prepare_kernels
 
-        if not kernels_cached():
+        scenarios = list(scenarios) if scenarios else [Scenario()]
+        if not all(cached(sc, dtype) for sc in scenarios):
             self.compiling = True
             if not quiet:
-                console.print("[dim]compiling the kernels (first run only, about a minute)...[/dim]")
+                console.print("[dim]compiling the kernels (once per model and strategy, about a minute)...[/dim]")
             if on_compile is not None:
                 on_compile()
-        prepare_kernels(dtype)
+        prepare_kernels(dtype, scenarios)
         self.compiling = False
         self.ready = time.perf_counter()
 
@@ -475,7 +351,8 @@ def _run_with_progress(scenario, seeds: list[int], dtype: str, threads: int | No
     lines = _StepLines(len(seeds), quiet=quiet or console.is_terminal)
     with Progress(*columns, console=console, disable=quiet or not console.is_terminal, transient=True) as bar:
         task = bar.add_task("runs", total=len(seeds), eta="?")
-        eta.prepare(console, dtype, quiet=quiet, on_compile=lambda: bar.update(task, eta="compiling"))
+        compiling = lambda: bar.update(task, eta="compiling")  # noqa: E731
+        eta.prepare(console, dtype, quiet=quiet, on_compile=compiling, scenarios=[scenario])
         bar.update(task, eta=eta.text(0, len(seeds)))
         for start in range(0, len(seeds), chunk):
             idx = list(range(start, min(start + chunk, len(seeds))))
@@ -530,8 +407,9 @@ def _print_summary(scenario, results) -> None:
 
     console = Console()
     df = results.to_pandas()
+    dogs = "" if scenario.strategy_is_native else f" flock, {scenario.dog_strategy.name} dogs"
     title = (
-        f"{scenario.model} ({scenario.profile} profile)  N={scenario.n_sheep}  M={scenario.n_dogs}  "
+        f"{scenario.model}{dogs} ({scenario.profile} profile)  N={scenario.n_sheep}  M={scenario.n_dogs}  "
         f"ratio={scenario.speed_ratio:g}  "
         f"{scenario.pattern_name}  density={scenario.density:g} ({scenario.n_obstacles} obstacles)  "
         f"cap={scenario.max_steps}"
@@ -563,9 +441,24 @@ def _print_summary(scenario, results) -> None:
     if len(errors):
         console.print(f"[red]{len(errors)} runs are errors, not outcomes[/red]: {errors.iloc[0]} (seed "
                       f"{df.seed[errors.index[0]]}); check the parameters")  # fmt: skip
+        raise click.ClickException(
+            f"{len(errors)} of {len(df)} runs are errors, not outcomes: {errors.iloc[0]} (seed "
+            f"{df.seed[errors.index[0]]})"
+        )
 
 
-from shepherding.viz.cli import animate  # noqa: E402 (it reuses scenario_options above)
+@app.command()
+def strategies() -> None:
+    """List the dog strategies known by name (built-in, registered, installed), and the models."""
+    from shepherding.registry import MODELS, available
+
+    print("models (a flock and its own dogs; --model):")
+    for name, m in MODELS.items():
+        print(f"  {name:<18} {m.description} (dogs: {m.strategy})")
+    print("strategies (--strategy NAME, or --strategy path/to/file.py:Name):")
+    for name, text in available().items():
+        print(f"  {name:<18} {text}")
+
 
 app.add_command(animate)
 

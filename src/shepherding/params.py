@@ -1,5 +1,6 @@
-"""Immutable model parameters with the paper's defaults (docs/model.md#parameters) and the switches
-(docs/model.md#switches).
+"""Immutable parameters with the paper's defaults (docs/model.md#parameters): the field, the dispersion
+sampling and the switches (docs/model.md#switches), and the validation every parameter class uses. Each
+model's own parameters live with the model (``models/elfiqi/params.py``, ``models/strombom/params.py``).
 
 Every numeric field declares its allowed range in its metadata; :func:`validate` checks all of them,
 so an invalid value raises ``ValueError`` naming the field, the value and the range.  Every range is
@@ -46,7 +47,7 @@ import numbers
 from dataclasses import dataclass, field
 from typing import Any
 
-from shepherding.limits import MAX_COORDINATE, MAX_LENGTH, MAX_SHEEP, MAX_STEPS
+from shepherding.limits import MAX_COORDINATE, MAX_LENGTH, MAX_STEPS
 
 INF = math.inf
 COORD = dict(lo=-MAX_COORDINATE, hi=MAX_COORDINATE)  # absolute positions
@@ -126,6 +127,8 @@ def validate(obj: Any, prefix: str = "") -> None:
 
 
 class _Validated:
+    """Base of every parameter dataclass: ``__post_init__`` checks each field's declared range or choices."""
+
     _prefix = ""
 
     def __post_init__(self) -> None:
@@ -134,70 +137,6 @@ class _Validated:
     def replace(self, **changes: Any):
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
-
-
-@dataclass(frozen=True)
-class SheepParams(_Validated):
-    """El-Fiqi sheep (docs/model.md#parameters-sheep, docs/model.md#sheep-forces)."""
-
-    _prefix = "sheep."
-    speed: float = _num(1.0, lo_open=True, doc="S_pi: sheep step length per time step")
-    dog_sensing_range: float = _num(65.0, doc="R_pi_beta")
-    cohesion_range: float = _num(3.0, doc="R^s_pi_pi")
-    avoidance_range: float = _num(0.4, lo_open=True, doc="R^a_pi_pi (also sets R1 = R^a sqrt(2N))")
-    obstacle_range: float = _num(5.0, lo_open=True, doc="R^a_pi_o, measured to the obstacle centre")
-    w_cohesion: float = _num(1.05, doc="W_pi_Lambda")
-    w_avoidance: float = _num(2.0, doc="W_pi_pi")
-    w_dog: float = _num(1.0, doc="W_pi_beta")
-    w_obstacle: float = _num(3.0, doc="W_pi_o")
-    w_inertia: float = _num(0.5, doc="W_pi_v")
-    w_jitter: float = _num(0.3, doc="W_e_pi")
-    jitter_amplitude: float = _num(0.05, doc="eta: per-axis jitter amplitude U(-eta, eta)")
-
-
-@dataclass(frozen=True)
-class DogParams(_Validated):
-    """El-Fiqi sheepdogs (docs/model.md#parameters-dog; rules: docs/model.md#single-dog to docs/model.md#dog-step).
-
-    The dog speed is ``Scenario.speed_ratio * sheep.speed``.
-    """
-
-    _prefix = "dog."
-    r2: float = _num(4.0, doc="R2: minimum dog-sheep separation (collect stand-off)")
-    r3: float = _num(10.0, lo_open=True, doc="R3: dog influence length")
-    avoidance_range: float = _num(2.0, lo_open=True, doc="R_beta_beta")
-    w_avoidance: float = _num(0.5, doc="W_beta_beta")
-    w_jitter: float = _num(0.3, doc="W_e_beta")
-    jitter_amplitude: float = _num(0.05, doc="eta for the dog jitter")
-    w_obstacle: float = _num(2.0, doc="W_beta_o, applied only if Switches.dog_obstacle_repulsion")
-    obstacle_range: float = _num(5.0, lo_open=True, doc="dog obstacle range (code: 5)")
-    # docs/model.md#reading-bearing-test and docs/model.md#switch-bearing_quantised
-    bearing_tolerance: float = _num(0.2, hi=math.pi, doc="circular path: bearing test, rad")
-    bearing_step: float = _num(0.1, lo_open=True, hi=math.pi, doc="quantised bearing step, rad")
-
-
-@dataclass(frozen=True)
-class StrombomParams(_Validated):
-    """Strömbom et al. 2014 baseline (docs/model.md#parameters-strombom)."""
-
-    _prefix = "strombom."
-    detection_range: float = _num(65.0, doc="r_s: shepherd detection distance")
-    interaction_range: float = _num(2.0, lo_open=True, doc="r_a: agent-agent repulsion distance")
-    w_repulsion: float = _num(2.0, doc="rho_a")
-    w_attraction: float = _num(1.05, doc="c: attraction to the LCM of n nearest neighbours")
-    w_shepherd: float = _num(1.0, doc="rho_s")
-    w_inertia: float = _num(0.5, doc="h")
-    w_noise: float = _num(0.3, doc="e: angular noise (agents and shepherd)")
-    graze_probability: float = _num(0.05, hi=1.0, doc="eta: move probability while grazing")
-    neighbour_fraction: float = _num(0.5, hi=1.0, lo_open=True, doc="n = floor(fraction * N)")
-    n_neighbours: int = _num(0, hi=MAX_SHEEP, doc="n, if > 0 (overrides neighbour_fraction)")
-    stall_factor: float = _num(3.0, doc="shepherd stops within stall_factor * r_a of any agent")
-    # docs/model.md#strombom-stalling
-    stall_speed: float = _num(0.0, hi=1.0, doc="fraction of speed kept when stalled (0 = stops)")
-
-    def neighbours(self, n_sheep: int) -> int:
-        n = self.n_neighbours if self.n_neighbours > 0 else math.floor(self.neighbour_fraction * n_sheep)
-        return max(0, min(int(n), n_sheep - 1))
 
 
 @dataclass(frozen=True)
@@ -281,3 +220,9 @@ class Switches(_Validated):
 def flock_radius(n_sheep: int, avoidance_range: float = 0.4) -> float:
     """R1 = f_n = R^a_pi_pi * sqrt(2N) (paper Eq. 4)."""
     return avoidance_range * math.sqrt(2.0 * n_sheep)
+
+
+# Public names for parameter classes outside this module (the models' and plug-in strategies' parameters).
+param = _num
+choice = _choice
+Validated = _Validated

@@ -225,11 +225,18 @@ class Results:
         """One plain dict per run: scenario parameters, seed and outcomes."""
         summary = self.dispersion_summary()
         rows = []
+        dogs: dict[int, tuple[str, str, str]] = {}  # replicates share their Scenario object
         for i, sc in enumerate(self.scenarios):
+            if id(sc) not in dogs:
+                d = sc.to_dict()
+                dogs[id(sc)] = (sc.strategy, d["strategy_params"], d["strategy_source"])
             row: dict[str, Any] = {
                 "seed": int(self.seeds[i]),
                 "profile": sc.profile,
                 "model": sc.model,
+                "strategy": dogs[id(sc)][0],
+                "strategy_params": dogs[id(sc)][1],
+                "strategy_source": dogs[id(sc)][2],
                 "n_sheep": sc.n_sheep,
                 "n_dogs": sc.n_dogs,
                 "speed_ratio": sc.speed_ratio,

@@ -3,21 +3,22 @@
 from __future__ import annotations
 
 import dataclasses
-import math
+import json
 import numbers
 from dataclasses import dataclass, field
 from typing import Any
 
+from shepherding import registry
+from shepherding.engine.contract import Strategy, StrategyError
 from shepherding.init.dogs import DOG_STARTS
 from shepherding.init.obstacles import obstacle_count
 from shepherding.init.patterns import pattern_cells
 from shepherding.limits import MAX_DOGS, MAX_LENGTH, MAX_SHEEP, MAX_STEPS
+from shepherding.models.elfiqi.params import DogParams, SheepParams
+from shepherding.models.strombom.params import StrombomParams
 from shepherding.params import (
     ArenaParams,
     DispersionParams,
-    DogParams,
-    SheepParams,
-    StrombomParams,
     Switches,
     as_plain_number,
     check_choice,
@@ -27,7 +28,7 @@ from shepherding.params import (
 )
 from shepherding.profiles import DEFAULT_PROFILE, PROFILES, check_profile, profile_switches
 
-MODELS = ("elfiqi", "strombom")
+MODELS = tuple(registry.MODELS)
 
 
 @dataclass(frozen=True)
@@ -36,9 +37,9 @@ class Scenario:
 
     Args:
         model: ``"elfiqi"`` (the paper's proposed model, docs/model.md#elfiqi) or ``"strombom"`` (the 2014
-            baseline, docs/model.md#strombom).
+            baseline, docs/model.md#strombom): the flock, and the dogs unless ``strategy`` names others.
         n_sheep: N.
-        n_dogs: M (Strömbom's model is single-shepherd: M must be 1).
+        n_dogs: M (Strömbom's shepherd herds alone: M must be 1 under its strategy).
         speed_ratio: S_beta / S_pi; the dog speed is ``speed_ratio * sheep.speed``.
         pattern: ``"P1"``..``"P6"`` or a list of cells 0..24 of the 5x5 start grid.
         density: obstacle density rho in [0, 1] (read per ``switches.obstacle_density_reading``).
@@ -46,6 +47,12 @@ class Scenario:
         dog_start: ``"fixed"`` (<25,47>), ``"box"`` (uniform in I_B) or ``"auto"`` (fixed if M=1).
         profile: the reading of the paper (``paper``, ``paper-text``, ``authors-code``; docs/model.md#profiles). With
             default ``switches`` it sets them; ``replace(profile=...)`` applies it under other changes.
+        strategy: the dogs' strategy (docs/model.md#strategy-contract): ``"auto"`` (the model's own, stored as
+            its name), a registered name (``"elfiqi"``, ``"strombom"``, ...), ``"path/to/file.py:Name"`` or
+            ``"package.module:Name"``. Any strategy herds either flock.
+        strategy_params: the strategy's parameters: None (its defaults), a dict of field values or an instance
+            of its parameter class. The built-in strategies take theirs from ``dog``/``strombom`` and the
+            switches, and no ``strategy_params``.
     """
 
     model: str = "elfiqi"
@@ -63,6 +70,8 @@ class Scenario:
     dispersion: DispersionParams = field(default_factory=DispersionParams)
     switches: Switches = field(default_factory=Switches)
     profile: str = DEFAULT_PROFILE
+    strategy: str = "auto"
+    strategy_params: Any = None
 
     def __post_init__(self) -> None:
         check_profile(self.profile)
@@ -88,8 +97,7 @@ class Scenario:
                 raise ValueError(f"pattern={self.pattern!r}: cells must be integers 0..24")
             object.__setattr__(self, "pattern", tuple(int(c) for c in cells))
         pattern_cells(self.pattern)
-        if self.model == "strombom" and self.n_dogs != 1:
-            raise ValueError(f"n_dogs={self.n_dogs} with model='strombom': the 2014 baseline has one shepherd")
+        self._check_strategy()
         kinds = {
             "sheep": SheepParams,
             "dog": DogParams,
@@ -101,6 +109,25 @@ class Scenario:
         for name, kind in kinds.items():
             if not isinstance(getattr(self, name), kind):
                 raise ValueError(f"{name} must be a {kind.__name__}, got {type(getattr(self, name)).__name__}")
+
+    def _check_strategy(self) -> None:
+        if isinstance(self.strategy, Strategy):
+            registry.register(self.strategy, replace_existing=True)
+            object.__setattr__(self, "strategy", self.strategy.name)
+        if self.strategy == "auto":
+            object.__setattr__(self, "strategy", registry.MODELS[self.model].strategy)
+        try:
+            spec = registry.strategy(self.strategy)
+            object.__setattr__(self, "strategy_params", spec.make_params(self.strategy_params))
+        except StrategyError as e:
+            raise ValueError(str(e)) from None
+        lo, hi = spec.dogs
+        if not lo <= self.n_dogs <= (hi if hi is not None else self.n_dogs):
+            most = "alone" if hi == 1 else f"with {lo} to {hi if hi is not None else 'any number of'} dogs"
+            raise ValueError(
+                f"n_dogs={self.n_dogs} with strategy {spec.name!r}: it herds {most}"
+                + (" (the 2014 baseline has one shepherd)" if spec.name == "strombom" else "")
+            )
 
     # Derived quantities -------------------------------------------------------------------------
     @property
@@ -138,9 +165,19 @@ class Scenario:
         return self.strombom.neighbours(self.n_sheep)
 
     @property
-    def shape_key(self) -> tuple[str, int, int, int]:
+    def dog_strategy(self) -> Strategy:
+        """The :class:`~shepherding.engine.contract.Strategy` the dogs follow."""
+        return registry.strategy(self.strategy)
+
+    @property
+    def strategy_is_native(self) -> bool:
+        """Whether the dogs follow the model's own strategy with its own parameters (the paper's runs)."""
+        return self.strategy == registry.MODELS[self.model].strategy and self.strategy_params is None
+
+    @property
+    def shape_key(self) -> tuple[str, str, int, int, int]:
         """Scenarios with equal keys can share one kernel batch."""
-        return (self.model, self.n_sheep, self.n_dogs, self.n_obstacles)
+        return (self.model, self.dog_strategy.ref or self.strategy, self.n_sheep, self.n_dogs, self.n_obstacles)
 
     def replace(self, **changes: Any) -> Scenario:
         """A copy with fields changed; dotted names reach nested parameters: ``switches.decay_k=2``.
@@ -153,6 +190,11 @@ class Scenario:
             base = dataclasses.replace(self, profile=name, switches=profile_switches(name))
             extra = {k: v for k, v in PROFILES[name].items() if not k.startswith("switches.")}
             return base.replace(**{**extra, **changes})
+        if "strategy" in changes and any(k.startswith("strategy_params.") for k in changes):
+            # the new strategy's parameters, then its fields on top
+            fields = {k: v for k, v in changes.items() if k.startswith("strategy_params.")}
+            rest = {k: v for k, v in changes.items() if k not in fields}
+            return self.replace(**rest).replace(**fields)
         nested: dict[str, dict[str, Any]] = {}
         flat: dict[str, Any] = {}
         for key, value in changes.items():
@@ -161,12 +203,19 @@ class Scenario:
                 nested.setdefault(group, {})[name] = value
             else:
                 flat[key] = value
+        if "strategy" in flat and "strategy_params" not in flat:
+            flat["strategy_params"] = None  # the old strategy's parameters do not carry over
+        if "model" in flat and "strategy" not in flat and self.strategy_is_native:
+            flat["strategy"] = "auto"  # the new model's own dogs
         known_fields = {f.name for f in dataclasses.fields(self)}
         for key in flat:
             if key not in known_fields:
                 raise ValueError(f"{key} is not a parameter; known: {', '.join(sorted(known_fields))}")
         for group, values in nested.items():
             current = getattr(self, group, None)
+            if group == "strategy_params" and current is None:
+                raise ValueError(f"strategy {self.strategy!r} takes no strategy_params (its parameters come from "
+                                 "the scenario's groups and switches)")  # fmt: skip
             if not dataclasses.is_dataclass(current):
                 raise ValueError(f"{group!r} is not a parameter group of Scenario")
             known = {f.name for f in dataclasses.fields(current)}
@@ -176,12 +225,23 @@ class Scenario:
             flat[group] = dataclasses.replace(current, **values)
         return dataclasses.replace(self, **flat)
 
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> Scenario:
+        """The Scenario a :meth:`to_dict` describes (derived entries such as ``strategy_source`` are ignored)."""
+        d = {k: v for k, v in values.items() if k not in DERIVED_KEYS}
+        if isinstance(d.get("pattern"), list):
+            d["pattern"] = tuple(d["pattern"])
+        return cls().replace(**d)
+
     def to_dict(self) -> dict[str, Any]:
         """Flat ``{name: value}`` of every parameter (nested groups as ``group.name``)."""
         out: dict[str, Any] = {}
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
-            if dataclasses.is_dataclass(value):
+            if f.name == "strategy_params":
+                out[f.name] = strategy_params_text(value)
+                out["strategy_source"] = "" if self.strategy_is_native else self.dog_strategy.source_hash
+            elif dataclasses.is_dataclass(value):
                 for g in dataclasses.fields(value):
                     out[f"{f.name}.{g.name}"] = getattr(value, g.name)
             else:
@@ -189,11 +249,12 @@ class Scenario:
         return out
 
 
-def strombom_grouping_radius(n_sheep: int, interaction_range: float) -> float:
-    """f(N) = r_a N^(2/3) (Strömbom 2014)."""
-    return interaction_range * n_sheep ** (2.0 / 3.0)
+# Entries of Scenario.to_dict() that are derived, not parameters: the hash of a strategy's code.
+DERIVED_KEYS = ("strategy_source",)
 
 
-def strombom_drive_offset(n_sheep: int, interaction_range: float) -> float:
-    """P_d sits r_a sqrt(N) behind the GCM."""
-    return interaction_range * math.sqrt(n_sheep)
+def strategy_params_text(params: Any) -> str:
+    """A strategy's parameters as canonical JSON ('' for none): how they are stored and hashed."""
+    if params is None:
+        return ""
+    return json.dumps(dataclasses.asdict(params), sort_keys=True, separators=(",", ":"), default=str)

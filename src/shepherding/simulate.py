@@ -1,7 +1,7 @@
 """Batch in, per-run results out: ``simulate(scenario, seeds) -> Results``.
 
 Initial states come from each run's own seed (``numpy.random.SeedSequence``), so a run's outcome does
-not depend on the batch it is in or its position there. Scenarios that share a shape (model, N, M,
+not depend on the batch it is in or its position there. Scenarios that share a shape (model, strategy, N, M,
 number of obstacles) run in one kernel call; the rest are grouped automatically.
 """
 
@@ -9,25 +9,20 @@ from __future__ import annotations
 
 import itertools
 import numbers
-import os
-import subprocess
-import sys
 import time
-import warnings
 from collections.abc import Callable, Iterable, Sequence, Sized
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, NamedTuple
 
 import numba
 import numpy as np
 
-from shepherding.engine.kernels import run_batch
-from shepherding.engine.layout import pack
+from shepherding.engine.contract import StrategyError
 from shepherding.engine.rng import SharedStream, seed_states
 from shepherding.init.dogs import dog_positions, dog_positions_shared
 from shepherding.init.obstacles import obstacle_positions, obstacle_positions_shared
 from shepherding.init.patterns import sheep_positions, sheep_positions_shared
+from shepherding.kernels import pack, prepare, prepare_all
 from shepherding.limits import (
     MAX_SEED,
     MAX_SEEDS,
@@ -79,70 +74,10 @@ def initial_batch(scenarios: Sequence[Scenario], seeds: Sequence[int]) -> Initia
     return InitialState(*(np.stack(p) for p in zip(*parts, strict=True)))
 
 
-_COMPILED: set[str] = set()
-
-
-def _kernel_signature(dtype: str) -> tuple:
-    sc = Scenario(n_sheep=2, max_steps=1)
-    args, _ = _kernel_args([sc], [0], DTYPES[dtype], record=False)
-    return tuple(numba.typeof(a) for a in (1, *args))
-
-
-def _in_cache(sig: tuple) -> bool:
-    try:
-        return run_batch._cache.load_overload(sig, run_batch.targetctx) is not None
-    except Exception:  # a Numba without this (private) API: fall back to "anything cached for this source"
-        from shepherding.engine.jit import kernels_cached
-
-        return kernels_cached()
-
-
-def _compile_in_subprocess(dtype: str) -> None:
-    """Compile the kernel in a child process, which writes it to Numba's cache, for this process to load."""
-    root = str(Path(__file__).resolve().parent.parent)  # the folder holding this very package
-    env = dict(os.environ)
-    env["PYTHONPATH"] = root + os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else root
-    code = f"from shepherding.simulate import _compile_here; _compile_here({dtype!r})"
-    subprocess.run([sys.executable, "-c", code], env=env, check=True, stdin=subprocess.DEVNULL)
-
-
-def _compile_here(dtype: str) -> None:
-    run_batch.compile(_kernel_signature(dtype))
-
-
-def prepare_kernels(dtype: str = "float64") -> None:
-    """Load the batch kernel from Numba's cache (compiling it there first if needed) without running it.
-
-    Every process runs the *cached* build. A kernel that Numba compiles in the process that runs it can
-    differ from the same kernel loaded from the cache in the last bits of some floating-point results
-    (fastmath lets LLVM reassociate differently when the callees were compiled in the same process), and a
-    chaotic run can then end differently. So a missing kernel is compiled in a child process, which writes
-    the cache, and loaded from there: a run's result depends on its scenario and seed only, whether the
-    cache was cold or warm. If Numba cannot write its cache, the kernel is compiled here and a warning says
-    that such runs may differ in the last bits from runs elsewhere.
-
-    Running a parallel kernel starts Numba's thread pool, after which a process may no longer fork
-    safely (GNU OpenMP); compiling or loading alone does not. Sweeps call this before forking their workers.
-    """
-    if dtype in _COMPILED:
-        return
-    sig = _kernel_signature(dtype)
-    if sig not in run_batch.overloads:
-        if not _in_cache(sig):
-            try:
-                _compile_in_subprocess(dtype)
-            except (OSError, subprocess.SubprocessError) as e:  # no child processes here: compile in this process
-                warnings.warn(f"could not compile the kernels in a child process ({e})", RuntimeWarning, 2)
-        run_batch.compile(sig)
-        if run_batch.stats.cache_hits.get(sig, 0) == 0 and run_batch.stats.cache_misses.get(sig, 0) > 0:
-            warnings.warn(
-                f"Numba could not cache the {dtype} kernel in {numba.config.CACHE_DIR}; this process compiled "
-                "it itself, and its results may differ in the last bits from those of cached kernels (set "
-                "NUMBA_CACHE_DIR to a writable folder)",
-                RuntimeWarning,
-                2,
-            )
-    _COMPILED.add(dtype)
+def prepare_kernels(dtype: str = "float64", scenarios: Sequence[Scenario] | None = None) -> None:
+    """Load the kernels of ``scenarios`` (default: the El-Fiqi model's) from Numba's cache, compiling them there
+    first if needed, without running them (:func:`shepherding.kernels.prepare`)."""
+    prepare_all(list(scenarios) if scenarios is not None else [Scenario()], dtype)
 
 
 def _as_seeds(seeds: Any, allow_large: bool) -> list[int]:
@@ -251,8 +186,12 @@ def simulate(
 class KernelArgs(NamedTuple):
     """The batch kernel's arguments, in order: parameters, state, streams, outputs, recording buffers."""
 
-    prm: np.ndarray
-    iprm: np.ndarray
+    world: np.ndarray
+    wint: np.ndarray
+    fprm: np.ndarray
+    fint: np.ndarray
+    sprm: np.ndarray
+    sint: np.ndarray
     x: np.ndarray
     y: np.ndarray
     vx: np.ndarray
@@ -285,7 +224,7 @@ def _kernel_args(
     sc0 = scenarios[0]
     b, n, m, k = len(scenarios), sc0.n_sheep, sc0.n_dogs, sc0.n_obstacles
     init = initial_batch(scenarios, seeds)
-    prm, iprm = pack(scenarios, dtype)
+    rows = pack(scenarios, dtype)
     x = np.ascontiguousarray(init.sheep[..., 0], dtype=dtype)
     y = np.ascontiguousarray(init.sheep[..., 1], dtype=dtype)
     vx = np.zeros((b, n), dtype=dtype)
@@ -308,7 +247,7 @@ def _kernel_args(
     rec_target = np.zeros((rb, 0, m, 2), dtype=dtype)
     rec_chased = np.zeros((rb, 0, m), dtype=np.int32)
     args = KernelArgs(
-        prm, iprm, x, y, vx, vy, bx, by, ox, oy, init.rng_dynamics, init.rng_dispersion,
+        *rows, x, y, vx, vy, bx, by, ox, oy, init.rng_dynamics, init.rng_dispersion,
         steps, success, in_goal, bad, collect, drive, disp,
         record, rec_sheep, rec_dogs, rec_mode, rec_target, rec_chased,
     )  # fmt: skip
@@ -330,7 +269,9 @@ PIECE_SECONDS = 1.0
 FIRST_PIECE_STEPS = 64
 
 
-def _run_pieces(args: KernelArgs, scenarios: list[Scenario], progress: Progress | None) -> KernelArgs:
+def _run_pieces(
+    module: Any, args: KernelArgs, scenarios: list[Scenario], seeds: list[int], progress: Progress | None
+) -> KernelArgs:
     """Run the batch to completion in pieces of steps, growing the buffers before each piece.
 
     The dispersion buffer holds the samples up to the piece's end step and the recording buffers its
@@ -355,8 +296,14 @@ def _run_pieces(args: KernelArgs, scenarios: list[Scenario], progress: Progress 
                 rec_chased=_grown(args.rec_chased, t_end, 0),
             )
         started = time.perf_counter()
-        with numba.parallel_chunksize(1):
-            run_batch(t_end, *args)
+        raised: Exception | None = None
+        try:
+            with numba.parallel_chunksize(1):
+                module.run_batch(t_end, *args)
+        except Exception as e:  # Numba may lose or mangle an exception raised inside the parallel loop
+            raised = e
+        if raised is not None or (args.bad == -2).any():
+            _diagnose(module, args, scenarios, seeds, t_end, raised)
         elapsed = time.perf_counter() - started
         going = int((~args.success & (args.steps < caps) & (args.bad < 0)).sum())
         if progress is not None:
@@ -365,6 +312,31 @@ def _run_pieces(args: KernelArgs, scenarios: list[Scenario], progress: Progress 
         scale = PIECE_SECONDS / elapsed if elapsed > 0 else 4.0
         piece = int(min(max(piece * min(scale, 4.0), FIRST_PIECE_STEPS), 2**40))
     return args
+
+
+def _diagnose(
+    module: Any, args: KernelArgs, scenarios: list[Scenario], seeds: list[int], t_end: int, raised: Exception | None
+) -> None:
+    """A step raised inside the kernel: rerun the first such run on one thread, where the exception reaches
+    Python, and raise :class:`StrategyError` naming the strategy and the exception."""
+    stuck = [int(e) for e in np.flatnonzero(args.bad == -2)] or list(range(len(scenarios)))
+    dtype = args.x.dtype.type
+    message = f"{type(raised).__name__}: {raised}" if raised is not None else "an exception inside the kernel"
+    for e in stuck:
+        single, _ = _kernel_args([scenarios[e]], [seeds[e]], dtype, False)
+        single = single._replace(disp=np.full((1, scenarios[e].max_steps + 1), np.nan))
+        try:
+            module.run_serial(t_end, *single)
+        except Exception as exc:
+            message = f"{type(exc).__name__}: {exc}"
+            where = f" (seed {seeds[e]})"
+            break
+    else:
+        where = ""
+    sc = scenarios[stuck[0]]
+    raise StrategyError(
+        f"strategy {sc.dog_strategy.name!r} (with the {sc.model} flock) raised inside the kernel{where}: {message}"
+    )
 
 
 def _simulate_group(
@@ -381,15 +353,18 @@ def _simulate_group(
     old_threads = numba.get_num_threads()
     if threads is not None:
         numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
-    prepare_kernels(np.dtype(dtype).name)  # the cached build, never one compiled on the fly here
+    module = prepare(scenarios[0], np.dtype(dtype).name)  # the cached build, never one compiled on the fly here
     start = time.perf_counter()
     try:
-        args = _run_pieces(args, scenarios, progress)
+        args = _run_pieces(module, args, scenarios, seeds, progress)
     finally:
         numba.set_num_threads(old_threads)
     wall = time.perf_counter() - start
     steps, success, collect, drive, disp = args.steps, args.success, args.collect, args.drive, args.disp
-    errors = [None if args.bad[e] < 0 else f"non-finite positions at step {args.bad[e]}" for e in range(b)]
+    name = scenarios[0].dog_strategy.name
+    errors = [
+        None if args.bad[e] < 0 else f"non-finite positions at step {args.bad[e]} (strategy {name!r})" for e in range(b)
+    ]
     trajectories = None
     if record:
         trajectories = [

@@ -18,9 +18,9 @@ def _source_hash() -> str:
     """Hash of every kernel source file: Numba's cache only watches the file of each function, not
     the files it calls into, so a cache directory per source version keeps edits from being masked."""
     h = hashlib.sha1()
-    for sub in ("engine", "models"):
-        for path in sorted((_PACKAGE / sub).glob("*.py")):
-            h.update(path.name.encode())
+    for sub in ("engine", "models", "strategies"):
+        for path in sorted((_PACKAGE / sub).rglob("*.py")):
+            h.update(str(path.relative_to(_PACKAGE)).encode())
             h.update(path.read_bytes())
     return h.hexdigest()[:12]
 

@@ -195,6 +195,11 @@ def canonical_params(scenario: Scenario, normalise: bool = True) -> str:
     each number as its field's type (``speed_ratio`` 2 as 2.0, ``n_sheep`` 100.0 as 100), so equal values hash
     alike."""
     values = scenario.to_dict()
+    if scenario.strategy_is_native:  # the model's own dogs: the runs (and seeds) are those before strategies
+        for key in ("strategy", "strategy_params", "strategy_source"):
+            values.pop(key)
+    else:  # a strategy is its name, parameters and code, wherever its file lies
+        values["strategy"] = scenario.dog_strategy.name
     if normalise:
         values = {k: _normal(v, _FIELD_TYPES.get(k)) for k, v in values.items()}
     return json.dumps(values, sort_keys=True, separators=(",", ":"), default=str)
@@ -315,6 +320,23 @@ def _axis_values(source: str, key: str, spec: Any, allow_large: bool = False) ->
     raise ExperimentError(f"{source}: key 'axes.{key}': expected a list of values or {{start, stop, step}}")
 
 
+def _strategy_path(value: Any, folder: Path) -> Any:
+    """A strategy ``file.py:Name`` given relative to the experiment file, as an absolute path (others unchanged)."""
+    if not isinstance(value, str) or ":" not in value:
+        return value
+    where, _, attr = value.rpartition(":")
+    if not where.endswith(".py") or Path(where).is_absolute():
+        return value
+    candidate = folder / where
+    return f"{candidate}:{attr}" if candidate.is_file() else value
+
+
+def _strategy_paths(settings: dict[str, Any], folder: Path) -> dict[str, Any]:
+    if "strategy" in settings:
+        settings = {**settings, "strategy": _strategy_path(settings["strategy"], folder)}
+    return settings
+
+
 def load_toml(path: str | Path) -> ExperimentSpec:
     """Read and validate an experiment file; every problem is an ExperimentError naming file and key."""
     path = Path(path)
@@ -366,6 +388,9 @@ def load_toml(path: str | Path) -> ExperimentSpec:
     if not isinstance(allow_large, bool):
         raise ExperimentError(f"{source}: key 'experiment.allow_large': {allow_large!r} is not true or false")
     axes = tuple((k, _axis_values(source, k, v, allow_large)) for k, v in data.get("axes", {}).items())
+    folder = path.resolve().parent
+    base = _strategy_paths(base, folder)
+    axes = tuple((k, tuple(_strategy_path(v, folder) for v in vs) if k == "strategy" else vs) for k, vs in axes)
     variants_raw = data.get("variants", [])
     if not isinstance(variants_raw, list):
         raise ExperimentError(f"{source}: key 'variants': expected an array of tables [[variants]]")
@@ -373,7 +398,7 @@ def load_toml(path: str | Path) -> ExperimentSpec:
     for i, v in enumerate(variants_raw):
         if not isinstance(v, dict) or not isinstance(v.get("name"), str):
             raise ExperimentError(f"{source}: key 'variants[{i}].name': each variant needs a name")
-        settings = _flatten({k: val for k, val in v.items() if k != "name"})
+        settings = _strategy_paths(_flatten({k: val for k, val in v.items() if k != "name"}), folder)
         variants.append((v["name"], settings))
     names = [n for n, _ in variants]
     if len(set(names)) != len(names):

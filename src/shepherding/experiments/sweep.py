@@ -79,7 +79,8 @@ def _row(
         "error": error,
     }
     if record is not None:
-        for key in ("profile", "model", "n_sheep", "n_dogs", "speed_ratio", "pattern", "density", "max_steps", "seed"):
+        for key in ("profile", "model", "strategy", "strategy_params", "strategy_source", "n_sheep", "n_dogs",
+                    "speed_ratio", "pattern", "density", "max_steps", "seed"):  # fmt: skip
             record.pop(key, None)
         row.update(record)
     else:
@@ -223,7 +224,8 @@ def run_sweep(
             if todo:
                 from shepherding.simulate import prepare_kernels
 
-                prepare_kernels()  # compile or load once here, so workers (forked or spawned) find them ready
+                # compile or load once here, so workers (forked or spawned) find them ready
+                prepare_kernels(scenarios=[r.scenario for r in todo])
                 chunks = make_chunks(todo, workers, chunk_size)
                 if dask is None:
                     _run_local(spec.name, chunks, workers, retries, counter)

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import click
 
-from shepherding.cli import build_scenario, scenario_options
+from shepherding.options import build_scenario, scenario_options
 from shepherding.viz.frames import STEPS_PER_SECOND
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
@@ -143,11 +143,11 @@ def _trajectory(seed, store_dir, run_id, trajectory_file, scenario_kw, quiet):
 
 
 def _simulate_one(scenario, seed: int, quiet: bool):
-    from shepherding.engine.jit import kernels_cached
+    from shepherding.kernels import cached
     from shepherding.simulate import simulate
 
-    if not kernels_cached() and not quiet:
-        print("compiling the kernels (first run only, about a minute)...", file=sys.stderr)
+    if not cached(scenario) and not quiet:
+        print("compiling the kernels (once per model and strategy, about a minute)...", file=sys.stderr)
     return simulate(scenario, [seed], record=True).trajectories[0]
 
 

@@ -13,9 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from shepherding.engine.layout import role_name
+from shepherding.engine.world import role_name
 from shepherding.results import Trajectory
-from shepherding.scenario import Scenario, strombom_drive_offset, strombom_grouping_radius
+from shepherding.scenario import Scenario
 from shepherding.viz import palette
 
 STEPS_PER_SECOND = 30  # real time: playback at 1x (the replay's speed 1x and the videos' default)
@@ -41,7 +41,7 @@ def scenario_of(trajectory: Trajectory) -> Scenario:
     d = dict(trajectory.scenario)
     if not d:
         return Scenario(n_sheep=trajectory.sheep.shape[1], n_dogs=trajectory.dogs.shape[1])
-    return Scenario().replace(**d)
+    return Scenario.from_dict(d)
 
 
 def frame_steps(steps: int, every: int = 1) -> np.ndarray:
@@ -88,29 +88,14 @@ class Frames:
 
 
 def flock_circles(scenario: Scenario, sheep: np.ndarray, centres: np.ndarray) -> tuple[Circle, ...]:
-    """The circles of docs/model.md#circular-path round Gamma for each frame of ``sheep`` (F, N, 2).
-
-    El-Fiqi: R1 (flock radius), R1+R2 (the banned zone; the driving point lies on it) and the outer circle the
-    dogs travel on: max(furthest sheep, R1) + R2 + R3 (``outer_circle="furthest"``) or R1+R2+R3 (``"fixed"``).
-    Strömbom's shepherd has no such circles; it shows its grouping radius f(N) and driving offset instead."""
-    frames = len(centres)
-    if scenario.model == "strombom":
-        ra = scenario.strombom_ra
-        return (
-            Circle("f(N)", np.full(frames, strombom_grouping_radius(scenario.n_sheep, ra))),
-            Circle("drive offset", np.full(frames, strombom_drive_offset(scenario.n_sheep, ra))),
-        )
-    r1, r2, r3 = scenario.r1, scenario.dog.r2, scenario.dog.r3
-    if scenario.switches.outer_circle == "furthest":
-        furthest = np.linalg.norm(sheep - centres[:, None, :], axis=2).max(axis=1)
-        outer = np.maximum(furthest, r1) + r2 + r3
-    else:
-        outer = np.full(frames, r1 + r2 + r3)
-    return (
-        Circle("R1", np.full(frames, r1)),
-        Circle("R1+R2", np.full(frames, r1 + r2)),
-        Circle("outer", outer),
-    )
+    """The circles the dogs' strategy draws round Gamma for each frame of ``sheep`` (F, N, 2): for the El-Fiqi
+    dogs those of docs/model.md#circular-path, for Strömbom's shepherd its grouping radius f(N) and driving
+    offset; none for a strategy without a ``circles`` hook."""
+    strategy = scenario.dog_strategy
+    if strategy.circles is None:
+        return ()
+    drawn = strategy.circles(scenario, scenario.strategy_params, sheep, centres)
+    return tuple(Circle(str(label), np.broadcast_to(np.asarray(r, dtype=float), (len(centres),))) for label, r in drawn)
 
 
 def frames(trajectory: Trajectory, every: int = 1) -> Frames:

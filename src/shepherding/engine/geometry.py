@@ -1,4 +1,5 @@
-"""Geometry shared by the models (docs/model.md#conventions): unit vectors, wrapped angles, flock statistics."""
+"""Geometry every model and strategy may use (docs/model.md#conventions): unit vectors, wrapped angles, the
+regulated push M1, the box jitter and the flock statistics. Numba functions over one environment's arrays."""
 
 from __future__ import annotations
 
@@ -38,6 +39,17 @@ def m1_push(dx, dy, d2, s, k, scale):
     w = s * math.exp(-k * math.sqrt(d2) / scale)
     ux, uy = unit(dx, dy)
     return w * ux, w * uy
+
+
+@njit(inline="always")
+def box_jitter(u0, u1, eta, unit_noise):
+    """F_epsilon from two U[0,1) draws: (U(-eta,eta), U(-eta,eta)) as in the authors' code, or a random unit
+    vector (docs/model.md#switch-jitter)."""
+    one = fconst(u0, 1.0)
+    if unit_noise:
+        a = fconst(u0, 2.0 * math.pi) * u0
+        return math.cos(a), math.sin(a)
+    return eta * (fconst(u0, 2.0) * u0 - one), eta * (fconst(u0, 2.0) * u1 - one)
 
 
 @njit

@@ -1,59 +1,60 @@
-"""The Strömbom et al. 2014 baseline (docs/model.md#strombom) for one environment, as Numba functions.
+"""The Strömbom et al. 2014 agents (docs/model.md#strombom-sheep) as a Numba flock step, one environment.
 
-Two variants (``Switches.strombom_variant``): ``true`` is Strömbom's model (docs/model.md#strombom-sheep and
-docs/model.md#strombom-shepherd: unit-vector terms, n truly nearest neighbours, grazing when the shepherd is out
-of range); ``authors-code`` is what the authors' simulator ran under that name
-(docs/model.md#strombom-authors-code: the proposed model's sheep loop unregulated, the argsort-as-rank neighbour
-bug; the same shepherd targets and stalling, but the proposed model's dog force, not re-normalised, for its
-heading, and unit-vector obstacle repulsion under ``dog_obstacle_repulsion``).
-Draws: ``us`` (N,2), ``ug`` (N,), ``ud`` (1,2).
+Two variants (``Switches.strombom_variant``): ``true`` is Strömbom's model (unit-vector terms, n truly nearest
+neighbours, grazing when the shepherd is out of range); ``authors-code`` is what the authors' simulator ran under
+that name (docs/model.md#strombom-authors-code: the proposed model's sheep loop unregulated, the
+argsort-as-rank neighbour bug). Draws: ``us`` (N,2) before the dogs' draws, ``ug`` (N,1) after them. With
+several dogs, a ``true`` agent reacts to the nearest one (Strömbom's model has a single shepherd).
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
+from shepherding.engine.geometry import box_jitter, unit
 from shepherding.engine.jit import fconst, njit
-from shepherding.engine.layout import (
-    F_ETA_B,
-    F_ETA_P,
-    F_GX,
-    F_GY,
-    F_R_BO,
-    F_R_PB,
-    F_R_PO,
-    F_S_BETA,
-    F_S_PI,
-    F_ST_C,
-    F_ST_E,
-    F_ST_ETA,
-    F_ST_FN,
-    F_ST_H,
-    F_ST_PD,
-    F_ST_RA,
-    F_ST_RHOA,
-    F_ST_RHOS,
-    F_ST_RS,
-    F_ST_STALL,
-    F_ST_STALLV,
-    F_W_BO,
-    F_W_EB,
-    F_W_EP,
-    F_W_L,
-    F_W_PB,
-    F_W_PO,
-    F_W_PP,
-    F_W_V,
-    I_JITTER,
-    I_STGRAZE,
-    I_STN,
-    I_STVAR,
-    MODE_COLLECT,
-)
-from shepherding.models.common import unit
-from shepherding.models.elfiqi import jitter
+from shepherding.engine.world import W_S_PI
+
+# --- the flock's float slots (params) and int slots (flags) ------------------------------------------
+(
+    RS, RA, RHO_A, C, RHO_S, H, E, GRAZE_P,
+    R_PB, R_PO, W_V, W_L, W_PB, W_PP, W_EP, W_PO, ETA_P,
+    N_PARAMS,
+) = range(18)  # fmt: skip
+VARIANT, GRAZE, NEIGHBOURS, JITTER, N_FLAGS = range(5)
+
+
+def pack(sc: Any) -> tuple[list[float], list[int]]:
+    """The flock's rows: ``strombom`` parameters with r_a per ``switches.strombom_range``, and for the authors'
+    variant the El-Fiqi ``sheep`` weights and ranges it reuses."""
+    st, s, sw = sc.strombom, sc.sheep, sc.switches
+    f = [0.0] * N_PARAMS
+    f[RS] = st.detection_range
+    f[RA] = sc.strombom_ra
+    f[RHO_A] = st.w_repulsion
+    f[C] = st.w_attraction
+    f[RHO_S] = st.w_shepherd
+    f[H] = st.w_inertia
+    f[E] = st.w_noise
+    f[GRAZE_P] = st.graze_probability
+    f[R_PB] = s.dog_sensing_range
+    f[R_PO] = s.obstacle_range
+    f[W_V] = s.w_inertia
+    f[W_L] = s.w_cohesion
+    f[W_PB] = s.w_dog
+    f[W_PP] = s.w_avoidance
+    f[W_EP] = s.w_jitter
+    f[W_PO] = s.w_obstacle
+    f[ETA_P] = s.jitter_amplitude
+    i = [0] * N_FLAGS
+    i[VARIANT] = int(sw.strombom_variant == "authors-code")
+    i[GRAZE] = int(sw.strombom_grazing == "move")
+    i[NEIGHBOURS] = sc.strombom_neighbours
+    i[JITTER] = int(sw.jitter == "unit")
+    return f, i
 
 
 @njit(inline="always")
@@ -142,26 +143,41 @@ def buggy_centre(x, y, i, n_nb, d2):
 
 
 @njit
-def sheep_step(prm, iprm, x, y, vx, vy, bx, by, ox, oy, us, ug, nx, ny, nvx, nvy, d2, work):
-    if iprm[I_STVAR] == 1:
-        _sheep_code(prm, iprm, x, y, vx, vy, bx, by, ox, oy, us, nx, ny, nvx, nvy, d2)
+def step(world, params, flags, x, y, vx, vy, bx, by, ox, oy, grid, us, ug, nx, ny, nvx, nvy, scratch, iscratch):
+    """The flock step (docs/model.md#strategy-contract): Strömbom's agents, or the authors' variant of them."""
+    if flags[VARIANT] == 1:
+        _sheep_code(world, params, flags, x, y, vx, vy, bx, by, ox, oy, us, nx, ny, nvx, nvy, scratch[0])
     else:
-        _sheep_true(prm, iprm, x, y, vx, vy, bx, by, us, ug, nx, ny, nvx, nvy, d2, work)
+        _sheep_true(world, params, flags, x, y, vx, vy, bx, by, us, ug, nx, ny, nvx, nvy, scratch[0], scratch[1])
 
 
 @njit
-def _sheep_true(prm, iprm, x, y, vx, vy, bx, by, us, ug, nx, ny, nvx, nvy, d2, work):
+def _nearest(xi, yi, bx, by):
+    """The offset from the nearest dog to the agent at (xi, yi)."""
+    qx = xi - bx[0]
+    qy = yi - by[0]
+    q2 = qx * qx + qy * qy
+    for j in range(1, bx.shape[0]):
+        px = xi - bx[j]
+        py = yi - by[j]
+        p2 = px * px + py * py
+        if p2 < q2:
+            qx, qy, q2 = px, py, p2
+    return qx, qy
+
+
+@njit
+def _sheep_true(world, params, flags, x, y, vx, vy, bx, by, us, ug, nx, ny, nvx, nvy, d2, work):
     """docs/model.md#strombom-sheep: H' = h H + c C + rho_a R_a + rho_s R_s + e eps, step delta along unit(H')."""
     n = x.shape[0]
-    zero = fconst(prm[F_ST_RA], 0.0)
-    ra2 = prm[F_ST_RA] * prm[F_ST_RA]
-    rs2 = prm[F_ST_RS] * prm[F_ST_RS]
-    n_nb = iprm[I_STN]
-    h, c, rho_a, rho_s, e = prm[F_ST_H], prm[F_ST_C], prm[F_ST_RHOA], prm[F_ST_RHOS], prm[F_ST_E]
-    delta = prm[F_S_PI]
-    graze_moves = iprm[I_STGRAZE] == 1
-    sx0 = bx[0]
-    sy0 = by[0]
+    zero = fconst(params[RA], 0.0)
+    ra2 = params[RA] * params[RA]
+    rs2 = params[RS] * params[RS]
+    n_nb = flags[NEIGHBOURS]
+    h, c, rho_a, rho_s, e = params[H], params[C], params[RHO_A], params[RHO_S], params[E]
+    delta = world[W_S_PI]
+    graze_moves = flags[GRAZE] == 1
+    n_dogs = bx.shape[0]
     for i in range(n):
         xi = x[i]
         yi = y[i]
@@ -177,8 +193,11 @@ def _sheep_true(prm, iprm, x, y, vx, vy, bx, by, us, ug, nx, ny, nvx, nvy, d2, w
                 ray += uy
         rax, ray = unit(rax, ray)
         ex, ey = _noise(us[i, 0])
-        qx = xi - sx0
-        qy = yi - sy0
+        # the nearest dog is the shepherd (Strömbom's agents know one; with one dog this is that dog)
+        qx = xi - bx[0]
+        qy = yi - by[0]
+        if n_dogs > 1:
+            qx, qy = _nearest(xi, yi, bx, by)
         if qx * qx + qy * qy < rs2:
             cx = zero
             cy = zero
@@ -188,7 +207,7 @@ def _sheep_true(prm, iprm, x, y, vx, vy, bx, by, us, ug, nx, ny, nvx, nvy, d2, w
             rsx, rsy = unit(qx, qy)
             hx = h * vx[i] + c * cx + rho_a * rax + rho_s * rsx + e * ex
             hy = h * vy[i] + c * cy + rho_a * ray + rho_s * rsy + e * ey
-        elif graze_moves and ug[i] < prm[F_ST_ETA]:
+        elif graze_moves and ug[i, 0] < params[GRAZE_P]:
             hx = h * vx[i] + rho_a * rax + e * ex
             hy = h * vy[i] + rho_a * ray + e * ey
         else:  # grazing, standing still this step
@@ -205,18 +224,18 @@ def _sheep_true(prm, iprm, x, y, vx, vy, bx, by, us, ug, nx, ny, nvx, nvy, d2, w
 
 
 @njit
-def _sheep_code(prm, iprm, x, y, vx, vy, bx, by, ox, oy, us, nx, ny, nvx, nvy, d2):
+def _sheep_code(world, params, flags, x, y, vx, vy, bx, by, ox, oy, us, nx, ny, nvx, nvy, d2):
     """The proposed model's force fusion with every term an unregulated unit-vector sum.
 
     See docs/model.md#strombom-authors-code.
     """
     n = x.shape[0]
-    zero = fconst(prm[F_ST_RA], 0.0)
-    ra2 = prm[F_ST_RA] * prm[F_ST_RA]
-    rpb2 = prm[F_R_PB] * prm[F_R_PB]
-    rpo2 = prm[F_R_PO] * prm[F_R_PO]
-    n_nb = iprm[I_STN]
-    unit_noise = iprm[I_JITTER] == 1
+    zero = fconst(params[RA], 0.0)
+    ra2 = params[RA] * params[RA]
+    rpb2 = params[R_PB] * params[R_PB]
+    rpo2 = params[R_PO] * params[R_PO]
+    n_nb = flags[NEIGHBOURS]
+    unit_noise = flags[JITTER] == 1
     for i in range(n):
         xi = x[i]
         yi = y[i]
@@ -253,62 +272,13 @@ def _sheep_code(prm, iprm, x, y, vx, vy, bx, by, ox, oy, us, nx, ny, nvx, nvy, d
                 ux, uy = unit(dx, dy)
                 obx += ux
                 oby += uy
-        jx, jy = jitter(us[i, 0], us[i, 1], prm[F_ETA_P], unit_noise)
-        fx = prm[F_W_V] * vx[i] + prm[F_W_L] * cx + prm[F_W_PB] * dgx + prm[F_W_PP] * avx
-        fy = prm[F_W_V] * vy[i] + prm[F_W_L] * cy + prm[F_W_PB] * dgy + prm[F_W_PP] * avy
-        fx += prm[F_W_EP] * jx + prm[F_W_PO] * obx
-        fy += prm[F_W_EP] * jy + prm[F_W_PO] * oby
+        jx, jy = box_jitter(us[i, 0], us[i, 1], params[ETA_P], unit_noise)
+        fx = params[W_V] * vx[i] + params[W_L] * cx + params[W_PB] * dgx + params[W_PP] * avx
+        fy = params[W_V] * vy[i] + params[W_L] * cy + params[W_PB] * dgy + params[W_PP] * avy
+        fx += params[W_EP] * jx + params[W_PO] * obx
+        fy += params[W_EP] * jy + params[W_PO] * oby
         ux, uy = unit(fx, fy)
         nvx[i] = ux
         nvy[i] = uy
-        nx[i] = xi + prm[F_S_PI] * ux
-        ny[i] = yi + prm[F_S_PI] * uy
-
-
-@njit
-def shepherd_step(prm, iprm, x, y, bx, by, ox, oy, cx, cy, far, max_dist, ud, nbx, nby, tx, ty, mode, chased):
-    """Stall near any sheep; else drive from r_a sqrt(N) behind Gamma when the flock is within f(N), or collect
-    from r_a behind the furthest sheep. Single shepherd (index 0). See docs/model.md#strombom-shepherd."""
-    sx0 = bx[0]
-    sy0 = by[0]
-    stall2 = prm[F_ST_STALL] * prm[F_ST_STALL]
-    stalled = False
-    for i in range(x.shape[0]):
-        if (x[i] - sx0) ** 2 + (y[i] - sy0) ** 2 < stall2:
-            stalled = True
-            break
-    if max_dist <= prm[F_ST_FN]:
-        ux, uy = unit(cx - prm[F_GX], cy - prm[F_GY])
-        tx[0] = cx + prm[F_ST_PD] * ux
-        ty[0] = cy + prm[F_ST_PD] * uy
-        mode[0] = 1
-        chased[0] = -1
-    else:
-        ux, uy = unit(x[far] - cx, y[far] - cy)
-        tx[0] = x[far] + prm[F_ST_RA] * ux
-        ty[0] = y[far] + prm[F_ST_RA] * uy
-        mode[0] = MODE_COLLECT
-        chased[0] = far
-    speed = prm[F_S_BETA] * (prm[F_ST_STALLV] if stalled else fconst(prm[F_S_BETA], 1.0))
-    gx, gy = unit(tx[0] - sx0, ty[0] - sy0)
-    if iprm[I_STVAR] == 1:
-        # The code's dog: F = unit(P* - b) + W_e jitter, not re-normalised.
-        jx, jy = jitter(ud[0, 0], ud[0, 1], prm[F_ETA_B], iprm[I_JITTER] == 1)
-        hx = gx + prm[F_W_EB] * jx
-        hy = gy + prm[F_W_EB] * jy
-        # With ForceRegulated=0 the code's dog obstacle term is an unregulated unit-vector sum (weight W_beta_o,
-        # zero unless Switches.dog_obstacle_repulsion).
-        if prm[F_W_BO] > 0:
-            rbo2 = prm[F_R_BO] * prm[F_R_BO]
-            for q in range(ox.shape[0]):
-                dx = sx0 - ox[q]
-                dy = sy0 - oy[q]
-                if dx * dx + dy * dy < rbo2:
-                    ux, uy = unit(dx, dy)
-                    hx += prm[F_W_BO] * ux
-                    hy += prm[F_W_BO] * uy
-    else:
-        ex, ey = _noise(ud[0, 0])
-        hx, hy = unit(gx + prm[F_ST_E] * ex, gy + prm[F_ST_E] * ey)
-    nbx[0] = sx0 + speed * hx
-    nby[0] = sy0 + speed * hy
+        nx[i] = xi + world[W_S_PI] * ux
+        ny[i] = yi + world[W_S_PI] * uy

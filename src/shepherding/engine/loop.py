@@ -1,0 +1,220 @@
+"""The episode loop, written against two hooks: a flock step and a dog strategy step.
+
+:mod:`shepherding.engine.compose` writes a copy of this module for each (flock, strategy) pair with the hooks
+bound (``flock_step``, ``dogs_step`` and their sizes below), so Numba compiles each pair into its own kernel,
+with both steps inlined, and caches it. This module itself is never compiled with the hooks unbound.
+
+State is plain arrays with a leading batch axis: sheep ``x, y, vx, vy`` (B, N), dogs ``bx, by`` (B, M),
+obstacles ``ox, oy`` (B, K); per-env parameter rows: ``world`` (B, N_WORLD) and ``wint`` (B, N_WORLD_INT)
+(:mod:`shepherding.engine.world`), the flock's ``fprm``/``fint`` and the strategy's ``sprm``/``sint``.
+``run_batch`` gives each environment to a thread (``prange``, chunk size 1), which loops until that
+environment succeeds, hits its cap or reaches the call's ``t_end``: no lock-step waste between short and
+long episodes. An episode can be run in pieces (``t_end`` = 100, 200, ...): every piece of state lives in
+the arrays, so the pieces give the same results as one call, while the caller grows the output buffers
+between pieces and reports progress. A state that turns non-finite stops its episode and records the step;
+``bad[e]`` is -2 while environment e runs, so one whose step raised (Numba loses exceptions raised inside a
+parallel loop) is seen afterwards.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from shepherding.engine.dispersion import dispersion_index
+from shepherding.engine.geometry import flock_stats
+from shepherding.engine.grid import build_grid
+from shepherding.engine.jit import njit
+from shepherding.engine.rng import fill_uniform
+from shepherding.engine.world import MODE_COLLECT, W_CELL, W_DQ_R, W_GR, W_GX, W_GY, WI_DEVERY, WI_DNQ, WI_MAXSTEPS
+
+# --- hooks, bound by engine.compose ------------------------------------------------------------------
+flock_step = None  # the flock's step (engine.contract.FLOCK_ARGS)
+dogs_step = None  # the strategy's step (engine.contract.STRATEGY_ARGS)
+FLOCK_DRAWS = 2  # U[0,1) draws per sheep before the dogs' draws
+FLOCK_LATE_DRAWS = 0  # ... and after them
+FLOCK_SCRATCH = 2  # float scratch rows of length N for the flock
+FLOCK_ISCRATCH = 1  # int scratch rows of length N for the flock
+DOG_DRAWS = 2  # U[0,1) draws per dog
+DOG_SCRATCH = 2  # float scratch rows of length max(N, M) for the strategy
+DOG_ISCRATCH = 2  # int scratch rows of length max(N, M) for the strategy
+
+
+@njit
+def step_env(world, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy, grid, us, ud, ug,
+             fscr, fiscr, sscr, siscr, pos, tx, ty, mode, chased):  # fmt: skip
+    """Advance one environment by one synchronous step, in place (docs/model.md#step-summary, steps 1-6).
+
+    ``grid`` is the obstacles' cell list (:func:`build_grid`); ``fscr``/``fiscr`` (rows, N) and
+    ``sscr``/``siscr`` (rows, max(N, M)) are the flock's and the strategy's scratch; ``pos`` (6, max(N, M))
+    receives the new state before it is committed; ``tx, ty, mode, chased`` (M,) receive each dog's target,
+    mode and chased sheep for this step.
+    """
+    n = x.shape[0]
+    n_dogs = bx.shape[0]
+    nx, ny, nvx, nvy = pos[0, :n], pos[1, :n], pos[2, :n], pos[3, :n]
+    nbx, nby = pos[4, :n_dogs], pos[5, :n_dogs]
+    flock_step(world, fprm, fint, x, y, vx, vy, bx, by, ox, oy, grid, us, ug, nx, ny, nvx, nvy, fscr, fiscr)
+    cx, cy, far, spread = flock_stats(x, y)
+    for j in range(n_dogs):  # a strategy that leaves a dog's position unwritten is caught as non-finite
+        nbx[j] = np.nan
+        nby[j] = np.nan
+    dogs_step(world, sprm, sint, x, y, vx, vy, bx, by, ox, oy, cx, cy, far, spread, ud, sscr, siscr,
+              tx, ty, mode, chased, nbx, nby)  # fmt: skip
+    x[:] = nx
+    y[:] = ny
+    vx[:] = nvx
+    vy[:] = nvy
+    bx[:] = nbx
+    by[:] = nby
+
+
+@njit
+def _in_goal(x, y, gx, gy, gr):
+    r2 = gr * gr
+    count = 0
+    for i in range(x.shape[0]):
+        count += (x[i] - gx) ** 2 + (y[i] - gy) ** 2 <= r2
+    return count
+
+
+@njit(fastmath=False)  # fastmath lets LLVM assume there are no NaNs or infinities, and drop this test
+def _all_finite(x, y, bx, by):
+    for i in range(x.shape[0]):
+        if not (math.isfinite(x[i]) and math.isfinite(y[i])):
+            return False
+    for j in range(bx.shape[0]):  # noqa: SIM110 (an explicit loop for Numba)
+        if not (math.isfinite(bx[j]) and math.isfinite(by[j])):
+            return False
+    return True
+
+
+@njit
+def run_env(e, t_end, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy, rng_dyn, rng_disp,
+            steps, success, in_goal, bad, collect, drive, disp,
+            record, rec_sheep, rec_dogs, rec_mode, rec_target, rec_chased):  # fmt: skip
+    """Run environment ``e`` from step ``steps[e]`` until success, its step cap, step ``t_end`` or a
+    non-finite state (``bad[e]`` = that step, else -1); write its results into the out arrays.
+
+    ``disp`` must hold ``min(t_end, cap) // every + 1`` samples and the ``rec_*`` buffers ``t_end`` steps.
+    """
+    t = steps[e]
+    if success[e] or bad[e] >= 0:
+        return
+    bad[e] = -2
+    n = x.shape[1]
+    n_dogs = bx.shape[1]
+    w = world[e]
+    wi = wint[e]
+    fp, fi, sp, si = fprm[e], fint[e], sprm[e], sint[e]
+    xe, ye, vxe, vye, bxe, bye = x[e], y[e], vx[e], vy[e], bx[e], by[e]
+    oxe, oye = ox[e], oy[e]
+    width = max(n, n_dogs)
+    pos = np.empty((6, width), dtype=x.dtype)
+    grid = build_grid(oxe, oye, w[W_CELL])
+    fscr = np.zeros((FLOCK_SCRATCH, n), dtype=x.dtype)
+    fiscr = np.zeros((FLOCK_ISCRATCH, n), dtype=np.int64)
+    sscr = np.zeros((DOG_SCRATCH, width), dtype=x.dtype)
+    siscr = np.zeros((DOG_ISCRATCH, width), dtype=np.int64)
+    tx = np.empty(n_dogs, dtype=x.dtype)
+    ty = np.empty(n_dogs, dtype=x.dtype)
+    mode = np.zeros(n_dogs, dtype=np.int64)
+    chased = np.zeros(n_dogs, dtype=np.int64)
+    us = np.empty((n, FLOCK_DRAWS), dtype=x.dtype)
+    ud = np.empty((n_dogs, DOG_DRAWS), dtype=x.dtype)
+    ug = np.empty((n, FLOCK_LATE_DRAWS), dtype=x.dtype)
+    every = wi[WI_DEVERY]
+    n_q = wi[WI_DNQ]
+    qx = np.empty(n_q, dtype=np.float64)
+    qy = np.empty(n_q, dtype=np.float64)
+    gx, gy, gr = w[W_GX], w[W_GY], w[W_GR]
+    max_steps = min(wi[WI_MAXSTEPS], t_end)
+    if every > 0 and t == 0:
+        disp[e, 0] = dispersion_index(xe, ye, n_q, w[W_DQ_R], rng_disp[e], qx, qy)
+    if record and t == 0:
+        for i in range(n):
+            rec_sheep[e, 0, i, 0] = xe[i]
+            rec_sheep[e, 0, i, 1] = ye[i]
+        for j in range(n_dogs):
+            rec_dogs[e, 0, j, 0] = bxe[j]
+            rec_dogs[e, 0, j, 1] = bye[j]
+    done = False
+    count = in_goal[e]
+    finite = True
+    while t < max_steps and not done:
+        fill_uniform(rng_dyn[e], us)
+        fill_uniform(rng_dyn[e], ud)
+        fill_uniform(rng_dyn[e], ug)
+        step_env(w, fp, fi, sp, si, xe, ye, vxe, vye, bxe, bye, oxe, oye, grid, us, ud, ug,
+                 fscr, fiscr, sscr, siscr, pos, tx, ty, mode, chased)  # fmt: skip
+        for j in range(n_dogs):
+            if mode[j] == MODE_COLLECT:
+                collect[e, j] += 1
+            else:
+                drive[e, j] += 1
+        if record:
+            for i in range(n):
+                rec_sheep[e, t + 1, i, 0] = xe[i]
+                rec_sheep[e, t + 1, i, 1] = ye[i]
+            for j in range(n_dogs):
+                rec_dogs[e, t + 1, j, 0] = bxe[j]
+                rec_dogs[e, t + 1, j, 1] = bye[j]
+                rec_target[e, t, j, 0] = tx[j]
+                rec_target[e, t, j, 1] = ty[j]
+                rec_mode[e, t, j] = mode[j]
+                rec_chased[e, t, j] = chased[j]
+        t += 1
+        count = _in_goal(xe, ye, gx, gy, gr)
+        if not _all_finite(xe, ye, bxe, bye):
+            finite = False
+            break
+        if every > 0 and t % every == 0:
+            disp[e, t // every] = dispersion_index(xe, ye, n_q, w[W_DQ_R], rng_disp[e], qx, qy)
+        done = count == n
+    steps[e] = t
+    success[e] = done
+    in_goal[e] = count
+    bad[e] = -1 if finite else t
+
+
+@njit(parallel=True)
+def run_batch(t_end, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy, rng_dyn, rng_disp,
+              steps, success, in_goal, bad, collect, drive, disp,
+              record, rec_sheep, rec_dogs, rec_mode, rec_target, rec_chased):  # fmt: skip
+    """Run every environment of the batch up to step ``t_end`` (or its end), in parallel over environments."""
+    for e in nb.prange(x.shape[0]):
+        run_env(e, t_end, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy, rng_dyn, rng_disp,
+                steps, success, in_goal, bad, collect, drive, disp,
+                record, rec_sheep, rec_dogs, rec_mode, rec_target, rec_chased)  # fmt: skip
+
+
+@njit
+def run_serial(t_end, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy, rng_dyn, rng_disp,
+               steps, success, in_goal, bad, collect, drive, disp,
+               record, rec_sheep, rec_dogs, rec_mode, rec_target, rec_chased):  # fmt: skip
+    """``run_batch`` on one thread, where an exception raised by a step reaches the caller (diagnosis only)."""
+    for e in range(x.shape[0]):
+        run_env(e, t_end, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy, rng_dyn, rng_disp,
+                steps, success, in_goal, bad, collect, drive, disp,
+                record, rec_sheep, rec_dogs, rec_mode, rec_target, rec_chased)  # fmt: skip
+
+
+@njit
+def step_batch(world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy, us, ud, ug, tx, ty, mode):
+    """One step of every environment with given draws (``us`` (B,N,FLOCK_DRAWS), ``ud`` (B,M,DOG_DRAWS),
+    ``ug`` (B,N,FLOCK_LATE_DRAWS)): the entry point the tests compare with the NumPy reference."""
+    n = x.shape[1]
+    n_dogs = bx.shape[1]
+    width = max(n, n_dogs)
+    pos = np.empty((6, width), dtype=x.dtype)
+    fscr = np.zeros((FLOCK_SCRATCH, n), dtype=x.dtype)
+    fiscr = np.zeros((FLOCK_ISCRATCH, n), dtype=np.int64)
+    sscr = np.zeros((DOG_SCRATCH, width), dtype=x.dtype)
+    siscr = np.zeros((DOG_ISCRATCH, width), dtype=np.int64)
+    chased = np.zeros(n_dogs, dtype=np.int64)
+    for e in range(x.shape[0]):
+        grid = build_grid(ox[e], oy[e], world[e, W_CELL])
+        step_env(world[e], fprm[e], fint[e], sprm[e], sint[e], x[e], y[e], vx[e], vy[e], bx[e], by[e], ox[e], oy[e],
+                 grid, us[e], ud[e], ug[e], fscr, fiscr, sscr, siscr, pos, tx[e], ty[e], mode[e], chased)  # fmt: skip

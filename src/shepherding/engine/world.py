@@ -1,0 +1,47 @@
+"""The world row: what the episode loop, every flock and every dog strategy read alike.
+
+Each environment has one float row ``world`` (the kernel's float type) and one integer row ``wint``; the
+slots are module constants, frozen into the kernels at compile time. A flock or a strategy reads its own
+parameters from its own rows (``params``, ``flags``), and these shared values from ``world``
+(docs/model.md#strategy-contract).
+"""
+
+from __future__ import annotations
+
+# --- float slots -----------------------------------------------------------------------------------
+(
+    W_S_PI,  # S_pi, the sheep step length
+    W_S_BETA,  # S_beta = speed_ratio * S_pi, the dog step length
+    W_GX,  # goal centre P_G, x
+    W_GY,  # goal centre P_G, y
+    W_GR,  # goal radius D
+    W_R1,  # R1 = f_n = R^a_pi_pi sqrt(2N), the flock radius (paper Eq. 4)
+    W_K,  # k, the decay factor of M1 (Switches.decay_k)
+    W_SIZE,  # L, the side of the field
+    W_CELL,  # cell side of the obstacles' lookup grid (R^a_pi_o)
+    W_DQ_R,  # quadrat radius of the dispersion index
+    N_WORLD,
+) = range(11)
+
+# --- integer slots ---------------------------------------------------------------------------------
+(
+    WI_MAXSTEPS,  # T_max, the step cap
+    WI_DEVERY,  # dispersion sampled every k steps (0 = off)
+    WI_DNQ,  # number of dispersion quadrats
+    N_WORLD_INT,
+) = range(4)
+
+# Dog modes, recorded per step: 0 collecting, 1 + m driving as formation member d_m (C, CL, CR, ...).
+# A strategy without a formation writes 1 for every driving dog.
+MODE_COLLECT = 0
+
+
+def role_name(mode: int) -> str:
+    """'collect' or the formation role of a driving dog: C, CL, CR, CLL, CRR, ..."""
+    if mode <= MODE_COLLECT:
+        return "collect"
+    m = mode - 1
+    if m == 0:
+        return "C"
+    side = "L" if m % 2 == 1 else "R"
+    return "C" + side * ((m + 1) // 2)

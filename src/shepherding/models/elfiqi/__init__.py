@@ -1,0 +1,25 @@
+"""The El-Fiqi et al. 2020 model (docs/model.md#elfiqi): its sheep (``flock``), its dogs (``dogs``, a strategy),
+their parameters (``params``) and their NumPy reference (``reference``)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from shepherding.engine.contract import Flock
+from shepherding.models.elfiqi import dogs, flock
+from shepherding.models.elfiqi.params import DogParams, SheepParams
+
+
+def _reference(sc: Any, state: Any, us: np.ndarray, ug: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    from shepherding.models.elfiqi.reference import sheep_step
+
+    return sheep_step(sc, state, us)
+
+
+FLOCK = Flock(name="elfiqi", step=flock.step, pack=flock.pack, reference=_reference, draws=2, late_draws=0,
+              scratch=1, iscratch=1)  # fmt: skip
+STRATEGY = dogs.STRATEGY
+
+__all__ = ["FLOCK", "STRATEGY", "DogParams", "SheepParams"]
