@@ -14,6 +14,13 @@ Tables printed:
    per core, 2-core scaling >= 1.7x).
 3. N in {100, 300, 1000} at M=1, K=0, float64, 1 thread: env-steps/s and the cost growth exponent
    log(cost ratio) / log(N ratio) between successive N, which must be <= 2.
+4. Strategies: the built-in El-Fiqi dogs against their re-implementation through the public contract
+   (``examples/strategies/elfiqi_dogs.py``), in this process, taking turns: env-steps/s and the ratio,
+   which must be >= 0.95.
+5. With ``--against REV``: this tree against commit REV (checked out in a temporary worktree), each
+   measurement in a fresh process, the two taking turns (``benchmarks/compare.py``): median env-steps/s of
+   each, and the ratio after / before, which must be within 3% of 1 (>= 0.97) where the code did not mean
+   to change the speed.
 
 Kernel throughput is the total steps executed (sum of ``Results.steps``) over the wall time of the
 ``simulate`` call.  Each dtype is compiled (warmed up) once before it is timed; every timed
@@ -21,9 +28,10 @@ measurement is repeated (3 times by default) and the median is reported.
 
 Run::
 
-    python benchmarks/bench_kernel.py [--quick] [--repeats R]
+    python benchmarks/bench_kernel.py [--quick] [--repeats R] [--against REV] [--tables 1,2,3,4,5]
 
-The default run takes about 70 s on a 2-core machine (AMD EPYC); ``--quick`` about 15 s.
+The default run takes about 90 s on a 2-core machine (AMD EPYC); ``--quick`` about 25 s; ``--against``
+adds a few minutes (the other tree compiles its kernels once, in a temporary Numba cache).
 """
 
 from __future__ import annotations
@@ -256,10 +264,67 @@ def table_sizes(cfg: Config) -> None:
     )
 
 
+EXAMPLE = str(Path(__file__).resolve().parent.parent / "examples" / "strategies" / "elfiqi_dogs.py") + ":ElFiqiDogs"
+TARGET_PLUGIN = 0.95  # plug-in / built-in
+TARGET_AGAINST = 0.97  # after / before
+
+
+def table_strategies(cfg: Config) -> None:
+    rows = []
+    for n_dogs, n_obs in ((1, 0), (5, 40), (10, 250)):
+        builtin = scenario(100, n_dogs, n_obs, cfg.grid_steps)
+        plugin = builtin.replace(strategy=EXAMPLE)
+        simulate(plugin.replace(max_steps=5), seeds=range(2), threads=1)  # compile or load, untimed
+        a, b = [], []
+        for _ in range(cfg.repeats):  # taking turns, so a slow spell of the machine hits both
+            a.append(kernel_rate(builtin, cfg.grid_runs, 1, "float64", 1))
+            b.append(kernel_rate(plugin, cfg.grid_runs, 1, "float64", 1))
+        ratio = statistics.median(b) / statistics.median(a)
+        rows.append(
+            [str(n_dogs), str(n_obs), fmt_rate(statistics.median(a)), fmt_rate(statistics.median(b)),
+             f"{ratio:.3f}", verdict(ratio >= TARGET_PLUGIN)]
+        )  # fmt: skip
+    print_table(
+        f"4. Built-in El-Fiqi dogs vs their plug-in re-implementation (N=100, float64, 1 thread; >= {TARGET_PLUGIN})",
+        ["M", "K", "built-in", "plug-in", "ratio", "verdict"],
+        rows,
+    )
+
+
+AGAINST_CASES = [  # (label, scenario changes); every run lasts its cap (the goal is unreachable)
+    ("elfiqi M=1 K=0", {"n_dogs": 1, "density": 0.0}),
+    ("elfiqi M=5 K=40", {"n_dogs": 5, "density": 0.016, "dog_start": "box"}),
+    ("elfiqi M=10 K=250", {"n_dogs": 10, "density": 0.1, "dog_start": "box"}),
+    ("strombom M=1 K=0", {"model": "strombom", "n_dogs": 1, "density": 0.0}),
+]
+
+
+def table_against(rev: str, cfg: Config) -> None:
+    from compare import side_by_side
+
+    base = {"n_sheep": 100, "arena.goal_radius": 0.01, "switches.obstacle_density_reading": "count"}
+    # twice the grid's steps: the slower cases (Strömbom's agents) need seconds per measurement to rise above noise
+    steps = 2 * cfg.grid_steps
+    cases = [{"scenario": {**base, "max_steps": steps, **c}, "runs": cfg.grid_runs} for _, c in AGAINST_CASES]
+    commit, before, after = side_by_side(rev, cases, cfg.repeats)
+    rows = []
+    for (label, _), b, a in zip(AGAINST_CASES, before, after, strict=True):
+        ratio = a / b
+        rows.append([label, fmt_rate(b), fmt_rate(a), f"{ratio:.3f}", verdict(ratio >= TARGET_AGAINST)])
+    print_table(
+        f"5. This tree against {commit} (fresh process each, taking turns; N=100, float64, 1 thread; "
+        f"ratio >= {TARGET_AGAINST})",
+        ["case", f"before ({commit})", "after", "ratio", "verdict"],
+        rows,
+    )
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="short run with fewer steps and runs")
     parser.add_argument("--repeats", type=int, default=None, help="timed repeats per measurement (median)")
+    parser.add_argument("--against", metavar="REV", default=None, help="also time this tree against commit REV")
+    parser.add_argument("--tables", default="1,2,3,4,5", help="which tables to print (default: all)")
     args = parser.parse_args(argv)
     cfg = QUICK if args.quick else DEFAULT
     if args.repeats is not None:
@@ -272,9 +337,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"  mode                : {'quick' if args.quick else 'default'}")
     for dtype in ("float64", "float32"):
         print(f"  warm-up {dtype}     : {warm_up(dtype):.2f} s (compile or cache load)")
-    table_grid(cfg)
-    table_headline(cfg)
-    table_sizes(cfg)
+    tables = {t.strip() for t in args.tables.split(",")}
+    for key, table in (("1", table_grid), ("2", table_headline), ("3", table_sizes), ("4", table_strategies)):
+        if key in tables:
+            table(cfg)
+    if args.against and "5" in tables:
+        table_against(args.against, cfg)
     print(f"\nTotal time: {time.perf_counter() - t0:.1f} s")
     return 0
 

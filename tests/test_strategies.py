@@ -223,14 +223,22 @@ def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
     )
 
 
+@pytest.fixture(scope="module")
+def plugins(tmp_path_factory) -> Path:
+    """The bad plug-ins, written once: each compiles once for the module (Numba caches per file)."""
+    folder = tmp_path_factory.mktemp("plugins")
+    for filename, body, _ in BAD.values():
+        if body is not None:
+            _write(folder / filename, body)
+    return folder
+
+
 @pytest.mark.parametrize("case", list(BAD))
-def test_a_bad_plugin_gives_one_clear_line(tmp_path, case):
-    filename, body, message = BAD[case]
-    if body is not None:
-        _write(tmp_path / filename, body)
+def test_a_bad_plugin_gives_one_clear_line(plugins, case):
+    filename, _, message = BAD[case]
     attr = "Walker" if case in ("raises", "nan", "does-not-compile") else "Nope"
     ref = f"{filename}:{attr}"
-    proc = _cli("run", "--strategy", ref, "--sheep", "20", "--seeds", "2", "--max-steps", "30", cwd=tmp_path)
+    proc = _cli("run", "--strategy", ref, "--sheep", "20", "--seeds", "2", "--max-steps", "30", cwd=plugins)
     assert proc.returncode != 0, proc.stdout
     lines = [ln for ln in proc.stderr.splitlines() if ln.startswith("shepherding: error:")]
     assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
@@ -241,9 +249,8 @@ def test_a_bad_plugin_gives_one_clear_line(tmp_path, case):
 
 
 @pytest.mark.parametrize("case", ["raises", "nan"])
-def test_a_bad_plugin_stores_no_valid_run(tmp_path, case):
-    filename, body, _ = BAD[case]
-    _write(tmp_path / filename, body)
+def test_a_bad_plugin_stores_no_valid_run(plugins, tmp_path, case):
+    filename = plugins / BAD[case][0]
     (tmp_path / "exp.toml").write_text(
         textwrap.dedent(f"""
         [experiment]
@@ -293,3 +300,14 @@ def test_strategy_errors_are_value_errors():
     assert issubclass(StrategyError, ValueError)
     with pytest.raises(StrategyError, match="step must be an @njit function"):
         Strategy(name="x", step=lambda *a: None)
+
+
+def test_the_readme_shows_behind_py_as_it_is():
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    text = (EXAMPLES / "behind.py").read_text(encoding="utf-8")
+    assert f"```python\n{text}```" in readme
+
+
+def test_behind_runs_as_the_readme_says():
+    res = simulate(Scenario(strategy=f"{EXAMPLES / 'behind.py'}:Behind", strategy_params={"offset": 8.0}), range(3))
+    assert not any(res.errors) and res.steps.min() > 0

@@ -52,6 +52,13 @@ def box_jitter(u0, u1, eta, unit_noise):
     return eta * (fconst(u0, 2.0) * u0 - one), eta * (fconst(u0, 2.0) * u1 - one)
 
 
+@njit(inline="always")
+def angle_noise(u):
+    """A random unit vector from one U[0,1) draw: (cos 2 pi u, sin 2 pi u)."""
+    a = fconst(u, 2.0 * math.pi) * u
+    return math.cos(a), math.sin(a)
+
+
 @njit
 def flock_stats(x, y):
     """Centre of mass Gamma, the furthest sheep from it and that distance."""

@@ -45,11 +45,23 @@ def kernels_cached() -> bool:
 JIT = dict(cache=True, fastmath=True, error_model="numpy", nogil=True)
 
 
+def _cacheable(fn) -> bool:
+    """Numba caches only functions defined in a real file (not ``python -c`` or ``exec`` of a string)."""
+    filename = getattr(getattr(fn, "__code__", None), "co_filename", "")
+    return os.path.isfile(filename) or filename.startswith("<ipython-input")
+
+
 def njit(*args, **kwargs):
+    """``numba.njit`` with the project's settings (``JIT``); uncached where Numba could not cache."""
     opts = {**JIT, **kwargs}
     if args and callable(args[0]):
-        return nb.njit(**opts)(args[0])
-    return nb.njit(*args, **opts)
+        fn = args[0]
+        return nb.njit(**{**opts, "cache": opts["cache"] and _cacheable(fn)})(fn)
+
+    def decorate(fn):
+        return nb.njit(*args, **{**opts, "cache": opts["cache"] and _cacheable(fn)})(fn)
+
+    return decorate
 
 
 def fconst(ref, value):

@@ -9,12 +9,11 @@ several dogs, a ``true`` agent reacts to the nearest one (Strömbom's model has 
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 
-from shepherding.engine.geometry import box_jitter, unit
+from shepherding.engine.geometry import angle_noise, box_jitter, unit
 from shepherding.engine.jit import fconst, njit
 from shepherding.engine.world import W_S_PI
 
@@ -55,12 +54,6 @@ def pack(sc: Any) -> tuple[list[float], list[int]]:
     i[NEIGHBOURS] = sc.strombom_neighbours
     i[JITTER] = int(sw.jitter == "unit")
     return f, i
-
-
-@njit(inline="always")
-def _noise(u):
-    a = fconst(u, 2.0 * math.pi) * u
-    return math.cos(a), math.sin(a)
 
 
 @njit
@@ -192,7 +185,7 @@ def _sheep_true(world, params, flags, x, y, vx, vy, bx, by, us, ug, nx, ny, nvx,
                 rax += ux
                 ray += uy
         rax, ray = unit(rax, ray)
-        ex, ey = _noise(us[i, 0])
+        ex, ey = angle_noise(us[i, 0])
         # the nearest dog is the shepherd (Strömbom's agents know one; with one dog this is that dog)
         qx = xi - bx[0]
         qy = yi - by[0]

@@ -7,13 +7,12 @@ proposed model's dog force instead (docs/model.md#strombom-authors-code).
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 
 from shepherding.engine.contract import Strategy
-from shepherding.engine.geometry import box_jitter, unit
+from shepherding.engine.geometry import angle_noise, box_jitter, unit
 from shepherding.engine.jit import fconst, njit
 from shepherding.engine.world import MODE_COLLECT, W_GX, W_GY, W_S_BETA
 from shepherding.models.strombom.params import drive_offset, grouping_radius
@@ -42,12 +41,6 @@ def pack(sc: Any, params: Any = None) -> tuple[list[float], list[int]]:
     i[VARIANT] = int(sw.strombom_variant == "authors-code")
     i[JITTER] = int(sw.jitter == "unit")
     return f, i
-
-
-@njit(inline="always")
-def _noise(u):
-    a = fconst(u, 2.0 * math.pi) * u
-    return math.cos(a), math.sin(a)
 
 
 @njit
@@ -94,7 +87,7 @@ def step(world, params, flags, x, y, vx, vy, bx, by, ox, oy, cx, cy, far, spread
                     hx += params[W_BO] * ux
                     hy += params[W_BO] * uy
     else:
-        ex, ey = _noise(draws[0, 0])
+        ex, ey = angle_noise(draws[0, 0])
         hx, hy = unit(gx + params[E] * ex, gy + params[E] * ey)
     nbx[0] = sx0 + speed * hx
     nby[0] = sy0 + speed * hy
