@@ -311,3 +311,26 @@ def test_the_readme_shows_behind_py_as_it_is():
 def test_behind_runs_as_the_readme_says():
     res = simulate(Scenario(strategy=f"{EXAMPLES / 'behind.py'}:Behind", strategy_params={"offset": 8.0}), range(3))
     assert not any(res.errors) and res.steps.min() > 0
+
+
+def test_an_installed_package_provides_a_strategy_by_entry_point(tmp_path):
+    site = tmp_path / "site"
+    site.mkdir()
+    (site / "behindpkg.py").write_text((EXAMPLES / "behind.py").read_text(encoding="utf-8"))
+    info = site / "behindpkg-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: behindpkg\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[shepherding.strategies]\nbehind-ep = behindpkg:Behind\n")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([SRC, str(site)]))
+    listing = subprocess.run(
+        [sys.executable, "-m", "shepherding", "strategies"], env=env, capture_output=True, text=True, timeout=120
+    )
+    assert "behind-ep" in listing.stdout, listing.stderr
+    run = subprocess.run(
+        [sys.executable, "-m", "shepherding", "run", "--strategy", "behind-ep", "--sheep", "20", "--seeds", "2",
+         "--max-steps", "20", "--json"],
+        env=env, capture_output=True, text=True, timeout=600, cwd=tmp_path,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    rows = [json.loads(line) for line in run.stdout.splitlines()]
+    assert [r["strategy"] for r in rows] == ["behind-ep", "behind-ep"] and all(r["steps"] == 20 for r in rows)

@@ -454,7 +454,7 @@ def strategies() -> None:
 
     print("models (a flock and its own dogs; --model):")
     for name, m in MODELS.items():
-        print(f"  {name:<18} {m.description} (dogs: {m.strategy})")
+        print(f"  {name:<18} {m.description} (dogs: {m.strategy.name})")
     print("strategies (--strategy NAME, or --strategy path/to/file.py:Name):")
     for name, text in available().items():
         print(f"  {name:<18} {text}")

@@ -6,7 +6,7 @@ A *model* is a flock with the dog strategy it was published with (``elfiqi``: th
 
 A strategy is named in one of four ways (docs/model.md#strategy-contract):
 
-- a registered name: the built-ins below, one line each, or any :func:`register`-ed one;
+- a registered name: the built-ins of ``STRATEGY_HOMES`` below (one line each), or any :func:`register`-ed one;
 - ``path/to/file.py:Name``: the :class:`~shepherding.engine.contract.Strategy` called ``Name`` in that file;
 - ``package.module:Name``: the same from an importable module;
 - an installed package's entry point in the group ``shepherding.strategies`` (its name is the strategy's).
@@ -19,35 +19,32 @@ import importlib
 import importlib.metadata
 import importlib.util
 import sys
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 from types import ModuleType
 
-from shepherding.engine.contract import Flock, Strategy, StrategyError
-from shepherding.models import elfiqi, strombom
+from shepherding.engine.contract import Flock, Model, Strategy, StrategyError
 
-
-@dataclass(frozen=True)
-class Model:
-    """A flock and the strategy its dogs follow unless a scenario names another."""
-
-    name: str
-    flock: Flock
-    strategy: str
-    description: str
-
-
-MODELS: dict[str, Model] = {
-    "elfiqi": Model("elfiqi", elfiqi.FLOCK, "elfiqi", "the paper's proposed model (El-Fiqi et al. 2020)"),
-    "strombom": Model("strombom", strombom.FLOCK, "strombom", "the Strömbom et al. 2014 baseline"),
+# The models, one line each: name -> where its Model lives (its flock, own strategy and description).
+MODEL_HOMES: dict[str, str] = {
+    "elfiqi": "shepherding.models.elfiqi:MODEL",
+    "strombom": "shepherding.models.strombom:MODEL",
 }
+# The built-in strategies, one line each: name -> where its Strategy lives.
+STRATEGY_HOMES: dict[str, str] = {
+    "elfiqi": "shepherding.models.elfiqi.dogs:STRATEGY",
+    "strombom": "shepherding.models.strombom.shepherd:STRATEGY",
+}
+
+
+def _load(home: str) -> object:
+    module, _, attr = home.partition(":")
+    return getattr(importlib.import_module(module), attr)
+
+
+MODELS: dict[str, Model] = {name: _load(home) for name, home in MODEL_HOMES.items()}  # type: ignore[misc]
 FLOCKS: dict[str, Flock] = {m.flock.name: m.flock for m in MODELS.values()}
-
-# The built-in dog strategies: one line each.
-STRATEGIES: dict[str, Strategy] = {
-    "elfiqi": replace(elfiqi.STRATEGY, ref="elfiqi"),
-    "strombom": replace(strombom.STRATEGY, ref="strombom"),
-}
+STRATEGIES: dict[str, Strategy] = {}  # by name: the built-ins once loaded, and the register()-ed
 ENTRY_POINT_GROUP = "shepherding.strategies"
 _LOADED: dict[str, Strategy] = {}  # references resolved in this process
 
@@ -67,6 +64,8 @@ def register(strategy: Strategy, *, replace_existing: bool = False) -> Strategy:
     """Make ``strategy`` available by its name in this process (``Scenario(strategy=name)``)."""
     if not isinstance(strategy, Strategy):
         raise StrategyError(f"register() takes a Strategy, got {type(strategy).__name__}")
+    if strategy.name in STRATEGY_HOMES:
+        raise StrategyError(f"strategy {strategy.name!r} is a built-in name; give yours another")
     if strategy.name in STRATEGIES and not replace_existing and STRATEGIES[strategy.name] != strategy:
         raise StrategyError(f"strategy {strategy.name!r} is already registered; pass replace_existing=True")
     if not strategy.ref:
@@ -95,6 +94,12 @@ def strategy(ref: str | Strategy) -> Strategy:
         raise StrategyError(f"strategy={ref!r} is not a strategy name or 'file.py:Name'")
     ref = ref.strip()
     if ref in STRATEGIES:
+        return STRATEGIES[ref]
+    if ref in STRATEGY_HOMES:
+        found = _load(STRATEGY_HOMES[ref])
+        if not isinstance(found, Strategy) or found.name != ref:
+            raise StrategyError(f"strategy {ref!r}: {STRATEGY_HOMES[ref]} is not the Strategy named {ref!r}")
+        STRATEGIES[ref] = replace(found, ref=ref)
         return STRATEGIES[ref]
     if ref in _LOADED:
         return _LOADED[ref]
@@ -175,7 +180,7 @@ def _from_entry_point(ref: str) -> Strategy:
             path = getattr(module, "__file__", None)
             files = (str(Path(path).resolve()),) if path else ()
             return _check_loaded(ref, value, where, attr, ep.value, files)
-    known = ", ".join(sorted(STRATEGIES)) + "".join(
+    known = ", ".join(sorted({*STRATEGY_HOMES, *STRATEGIES})) + "".join(
         f", {ep.name}" for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP)
     )
     raise StrategyError(f"strategy {ref!r} is unknown; choose one of {known}, or name a file as 'path/to/file.py:Name'")
@@ -183,7 +188,8 @@ def _from_entry_point(ref: str) -> Strategy:
 
 def available() -> dict[str, str]:
     """Every strategy known by name here (built-in, registered, installed), with its description."""
-    out = {name: s.description for name, s in STRATEGIES.items()}
+    out = {name: strategy(name).description for name in STRATEGY_HOMES}
+    out.update({name: s.description for name, s in STRATEGIES.items()})
     for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
         out.setdefault(ep.name, f"installed: {ep.value}")
     return out

@@ -115,7 +115,7 @@ class Scenario:
             registry.register(self.strategy, replace_existing=True)
             object.__setattr__(self, "strategy", self.strategy.name)
         if self.strategy == "auto":
-            object.__setattr__(self, "strategy", registry.MODELS[self.model].strategy)
+            object.__setattr__(self, "strategy", registry.MODELS[self.model].strategy.name)
         try:
             spec = registry.strategy(self.strategy)
             object.__setattr__(self, "strategy_params", spec.make_params(self.strategy_params))
@@ -172,7 +172,7 @@ class Scenario:
     @property
     def strategy_is_native(self) -> bool:
         """Whether the dogs follow the model's own strategy with its own parameters (the paper's runs)."""
-        return self.strategy == registry.MODELS[self.model].strategy and self.strategy_params is None
+        return self.strategy == registry.MODELS[self.model].strategy.name and self.strategy_params is None
 
     @property
     def shape_key(self) -> tuple[str, str, int, int, int]:

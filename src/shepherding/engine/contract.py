@@ -220,3 +220,13 @@ def slots(params: type) -> Any:
 
     names = [f.name for f in dataclasses.fields(params)]
     return namedtuple(f"{params.__name__}Slots", names)(*range(len(names)))
+
+
+@dataclass(frozen=True)
+class Model:
+    """A flock and the strategy its dogs follow unless a scenario names another: what ``--model NAME`` picks."""
+
+    name: str
+    flock: Flock
+    strategy: Strategy
+    description: str

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from shepherding.engine.contract import Flock
+from shepherding.engine.contract import Flock, Model
 from shepherding.models.elfiqi import dogs, flock
 from shepherding.models.elfiqi.params import DogParams, SheepParams
 
@@ -21,5 +21,8 @@ def _reference(sc: Any, state: Any, us: np.ndarray, ug: np.ndarray) -> tuple[np.
 FLOCK = Flock(name="elfiqi", step=flock.step, pack=flock.pack, reference=_reference, draws=2, late_draws=0,
               scratch=1, iscratch=1)  # fmt: skip
 STRATEGY = dogs.STRATEGY
+MODEL = Model(
+    name="elfiqi", flock=FLOCK, strategy=STRATEGY, description="the paper's proposed model (El-Fiqi et al. 2020)"
+)
 
-__all__ = ["FLOCK", "STRATEGY", "DogParams", "SheepParams"]
+__all__ = ["FLOCK", "MODEL", "STRATEGY", "DogParams", "SheepParams"]

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from shepherding.engine.contract import Flock
+from shepherding.engine.contract import Flock, Model
 from shepherding.models.strombom import flock, shepherd
 from shepherding.models.strombom.params import StrombomParams
 
@@ -21,5 +21,6 @@ def _reference(sc: Any, state: Any, us: np.ndarray, ug: np.ndarray) -> tuple[np.
 FLOCK = Flock(name="strombom", step=flock.step, pack=flock.pack, reference=_reference, draws=2, late_draws=1,
               scratch=2, iscratch=0)  # fmt: skip
 STRATEGY = shepherd.STRATEGY
+MODEL = Model(name="strombom", flock=FLOCK, strategy=STRATEGY, description="the Strömbom et al. 2014 baseline")
 
-__all__ = ["FLOCK", "STRATEGY", "StrombomParams"]
+__all__ = ["FLOCK", "MODEL", "STRATEGY", "StrombomParams"]
