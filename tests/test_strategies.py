@@ -277,7 +277,7 @@ def test_an_edited_plugin_does_not_resume_into_its_old_store(tmp_path):
         'strategy = "walk.py:Walker"\n[axes]\nspeed_ratio = [1.0, 2.0]\n'
     )
     first = _cli("sweep", "exp.toml", "--out", "out", "--workers", "1", cwd=tmp_path)
-    assert first.returncode == 0, first.stderr
+    assert first.returncode == 0 and "0 errors" in first.stderr, first.stderr
     _write(tmp_path / "walk.py", STEP.format(speed="0.5"))
     again = _cli("sweep", "exp.toml", "--out", "out", "--workers", "1", cwd=tmp_path)
     assert again.returncode == 2 and "different runs than the stored ones" in again.stderr, again.stderr
@@ -334,3 +334,34 @@ def test_an_installed_package_provides_a_strategy_by_entry_point(tmp_path):
     assert run.returncode == 0, run.stderr
     rows = [json.loads(line) for line in run.stdout.splitlines()]
     assert [r["strategy"] for r in rows] == ["behind-ep", "behind-ep"] and all(r["steps"] == 20 for r in rows)
+
+
+def test_a_sweep_runs_plugins_with_parameters_in_worker_processes(tmp_path):
+    """Workers are other processes: the plug-in's parameter class must reach them (it pickles as JSON)."""
+    import pickle
+
+    sc = Scenario(strategy=CIRCULAR, strategy_params={"margin": 3.5})
+    again = pickle.loads(pickle.dumps(sc))
+    assert again == sc and again.strategy_params.margin == 3.5
+    (tmp_path / "exp.toml").write_text(
+        textwrap.dedent(f"""
+        [experiment]
+        name = "two-strategies"
+        replicates = 3
+        [base]
+        n_sheep = 20
+        max_steps = 200
+        [axes]
+        strategy = ["elfiqi", "{CIRCULAR}"]
+        speed_ratio = [1.5, 2.0]
+        """)
+    )
+    proc = _cli("sweep", "exp.toml", "--out", "out", "--workers", "2", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    from shepherding.experiments.store import Store
+
+    df = Store(tmp_path / "out").read()
+    assert len(df) == 12 and df.error.isna().all(), df.error.dropna().head().tolist()
+    assert sorted(set(df.strategy)) == sorted({"elfiqi", CIRCULAR})
+    plug = df[df.strategy == CIRCULAR]
+    assert json.loads(plug.strategy_params.iloc[0])["margin"] == 6.0 and (plug.strategy_source.str.len() == 12).all()

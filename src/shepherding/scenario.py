@@ -225,6 +225,14 @@ class Scenario:
             flat[group] = dataclasses.replace(current, **values)
         return dataclasses.replace(self, **flat)
 
+    def __reduce__(self) -> tuple:
+        # A plug-in's parameter class lives in a module loaded from its file, which another process (a sweep's
+        # worker) has not imported: pickle the parameters as their JSON text, rebuilt there by the strategy.
+        state = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        if state["strategy_params"] is not None:
+            state["strategy_params"] = strategy_params_text(state["strategy_params"])
+        return (_unpickle_scenario, (state,))
+
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> Scenario:
         """The Scenario a :meth:`to_dict` describes (derived entries such as ``strategy_source`` are ignored)."""
@@ -247,6 +255,16 @@ class Scenario:
             else:
                 out[f.name] = value if not isinstance(value, tuple) else list(value)
         return out
+
+
+def _unpickle_scenario(state: dict[str, Any]) -> Scenario:
+    """The Scenario of :meth:`Scenario.__reduce__`, as it was (already validated, so not validated again)."""
+    sc = object.__new__(Scenario)
+    for name, value in state.items():
+        object.__setattr__(sc, name, value)
+    if isinstance(sc.strategy_params, str):
+        object.__setattr__(sc, "strategy_params", registry.strategy(sc.strategy).make_params(sc.strategy_params))
+    return sc
 
 
 # Entries of Scenario.to_dict() that are derived, not parameters: the hash of a strategy's code.
