@@ -16,7 +16,7 @@ import pytest
 from shepherding import Scenario, Strategy, StrategyError, simulate
 from shepherding.engine.reference import EnvState
 from shepherding.experiments.definitions import experiment
-from shepherding.experiments.spec import canonical_params
+from shepherding.experiments.spec import canonical_params, strategy_identity
 from shepherding.simulate import initial_state
 
 from helpers import kernel_steps, make_draws, reference_steps
@@ -114,15 +114,27 @@ def test_strategy_params_from_a_dict_a_set_and_their_errors():
         Scenario(strategy_params={"r2": 3.0})
 
 
-def test_runs_record_the_strategy_and_native_runs_keep_their_seeds():
+def test_runs_record_the_strategy_and_native_runs_keep_their_ids():
     native = Scenario()
-    assert "strategy" not in json.loads(canonical_params(native))  # seeds as before strategies were separate
+    assert "strategy" not in json.loads(canonical_params(native)) and strategy_identity(native) == ""
     plug = Scenario(strategy=CIRCULAR, strategy_params={"margin": 3.0})
-    params = json.loads(canonical_params(plug))
-    assert params["strategy"] == "strombom-circular" and json.loads(params["strategy_params"])["margin"] == 3.0
-    assert len(params["strategy_source"]) == 12
+    dogs = json.loads(strategy_identity(plug))
+    assert dogs["strategy"] == "strombom-circular" and json.loads(dogs["strategy_params"])["margin"] == 3.0
+    assert len(dogs["strategy_source"]) == 12
     df = simulate(plug, range(2)).to_pandas()
-    assert set(df.strategy) == {CIRCULAR} and df.strategy_source.iloc[0] == params["strategy_source"]
+    assert set(df.strategy) == {CIRCULAR} and df.strategy_source.iloc[0] == dogs["strategy_source"]
+
+
+def test_strategies_in_one_experiment_share_seeds_not_run_ids():
+    from shepherding.experiments.spec import ExperimentSpec
+
+    spec = ExperimentSpec(name="pair", replicates=2, axes=(("strategy", ("elfiqi", ELFIQI_DOGS, CIRCULAR)),))
+    runs = list(spec.runs())
+    assert len({r.run_id for r in runs}) == 6
+    by_replicate = {}
+    for r in runs:
+        by_replicate.setdefault(r.replicate, set()).add(r.seed)
+    assert all(len(seeds) == 1 for seeds in by_replicate.values())
 
 
 def _write(path: Path, body: str) -> Path:
@@ -154,7 +166,7 @@ def test_two_files_with_one_name_never_share_runs(tmp_path):
     b = _write(tmp_path / "b.py", STEP.format(speed="0.5"))
     sa, sb = Scenario(strategy=f"{a}:Walker"), Scenario(strategy=f"{b}:Walker")
     assert sa.dog_strategy.name == sb.dog_strategy.name == "walker"
-    assert canonical_params(sa) != canonical_params(sb)
+    assert strategy_identity(sa) != strategy_identity(sb)
     ra, rb = simulate(sa, range(3), record=True), simulate(sb, range(3), record=True)
     step_a = np.linalg.norm(np.diff(ra.trajectories[0].dogs[:3, 0], axis=0), axis=1)
     step_b = np.linalg.norm(np.diff(rb.trajectories[0].dogs[:3, 0], axis=0), axis=1)

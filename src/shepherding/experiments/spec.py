@@ -109,8 +109,9 @@ class ExperimentSpec:
         for vname, condition, settings in self.conditions():
             scenario = build(settings)
             params = canonical_params(scenario, normalise=identity >= 2)
+            dogs = strategy_identity(scenario)
             for r in range(self.replicates):
-                run_id, seed = run_identity(self.name, params, r, variant=vname, version=identity)
+                run_id, seed = run_identity(self.name, params, r, variant=vname, version=identity, strategy=dogs)
                 yield RunSpec(run_id, seed, r, vname, condition, scenario)
 
     def validate(self, source: str = "experiment") -> None:
@@ -195,28 +196,43 @@ def canonical_params(scenario: Scenario, normalise: bool = True) -> str:
     each number as its field's type (``speed_ratio`` 2 as 2.0, ``n_sheep`` 100.0 as 100), so equal values hash
     alike."""
     values = scenario.to_dict()
-    if scenario.strategy_is_native:  # the model's own dogs: the runs (and seeds) are those before strategies
-        for key in ("strategy", "strategy_params", "strategy_source"):
-            values.pop(key)
-    else:  # a strategy is its name, parameters and code, wherever its file lies
-        values["strategy"] = scenario.dog_strategy.name
+    for key in STRATEGY_KEYS:  # the strategy names the run, not its simulation: see strategy_identity
+        values.pop(key)
     if normalise:
         values = {k: _normal(v, _FIELD_TYPES.get(k)) for k, v in values.items()}
     return json.dumps(values, sort_keys=True, separators=(",", ":"), default=str)
 
 
+STRATEGY_KEYS = ("strategy", "strategy_params", "strategy_source")
+
+
+def strategy_identity(scenario: Scenario) -> str:
+    """The dogs' part of a run's identity: '' for the model's own strategy (so those runs keep the IDs they had
+    before strategies were separate), else the strategy's name, parameters and source hash as JSON (not its
+    path: the same file anywhere is the same strategy, and two files with one name are two)."""
+    if scenario.strategy_is_native:
+        return ""
+    d = scenario.to_dict()
+    values = {"strategy": scenario.dog_strategy.name, **{k: d[k] for k in STRATEGY_KEYS[1:]}}
+    return json.dumps(values, sort_keys=True, separators=(",", ":"))
+
+
 def run_identity(
-    experiment: str, params: str, replicate: int, variant: str = "", version: int = IDENTITY
+    experiment: str, params: str, replicate: int, variant: str = "", version: int = IDENTITY, strategy: str = ""
 ) -> tuple[str, int]:
     """(run ID, seed). The seed is a SHA-256 of the experiment name, the parameters and the replicate, so two
     variants that resolve to the same parameters run the same simulations; from v2 the run ID also hashes the
-    variant name, so each variant's runs are stored (and counted) apart."""
+    variant name, so each variant's runs are stored (and counted) apart. The dogs' strategy
+    (:func:`strategy_identity`) is part of the run ID but not of the seed: in one experiment every strategy
+    starts from the same states with the same random streams, a paired comparison."""
     digest = hashlib.sha256(f"{experiment}\n{params}\n{replicate}".encode()).digest()
     seed = int.from_bytes(digest[8:16], "little") >> 1
     if version < 2:
         return digest[:8].hex(), seed
-    named = hashlib.sha256(f"run-identity-v2\n{experiment}\n{variant}\n{params}\n{replicate}".encode()).digest()
-    return named[:8].hex(), seed
+    text = f"run-identity-v2\n{experiment}\n{variant}\n{params}\n{replicate}"
+    if strategy:
+        text += f"\n{strategy}"
+    return hashlib.sha256(text.encode()).digest()[:8].hex(), seed
 
 
 _FIELD_TYPES = {k: type(v) for k, v in Scenario().to_dict().items()}
@@ -237,7 +253,8 @@ def _check_axis(source: str, key: str, values: tuple[Any, ...], base: Mapping[st
     they would plan the same runs twice."""
     seen: dict[str, Any] = {}
     for value in values:
-        params = canonical_params(_checked_build(source, f"axes.{key}", base, key, value))
+        scenario = _checked_build(source, f"axes.{key}", base, key, value)
+        params = canonical_params(scenario) + strategy_identity(scenario)
         if params in seen:
             raise ExperimentError(
                 f"{source}: key 'axes.{key}': {seen[params]!r} and {value!r} are the same value; list each value once"
