@@ -18,9 +18,9 @@ Tables printed:
    (``examples/strategies/elfiqi_dogs.py``), in this process, taking turns: env-steps/s and the ratio,
    which must be >= 0.95.
 5. With ``--against REV``: this tree against commit REV (checked out in a temporary worktree), each
-   measurement in a fresh process, the two taking turns (``benchmarks/compare.py``): median env-steps/s of
-   each, and the ratio after / before, which must be within 3% of 1 (>= 0.97) where the code did not mean
-   to change the speed.
+   measurement in a fresh process, the two taking turns (``benchmarks/compare.py``): median CPU-time
+   env-steps/s of each, and the ratio after / before, which must be >= 0.97 (no more than 3% slower) where the
+   code did not mean to change the speed.
 
 Kernel throughput is the total steps executed (sum of ``Results.steps``) over the wall time of the
 ``simulate`` call.  Each dtype is compiled (warmed up) once before it is timed; every timed
@@ -30,8 +30,9 @@ Run::
 
     python benchmarks/bench_kernel.py [--quick] [--repeats R] [--against REV] [--tables 1,2,3,4,5]
 
-The default run takes about 90 s on a 2-core machine (AMD EPYC); ``--quick`` about 25 s; ``--against``
-adds a few minutes (the other tree compiles its kernels once, in a temporary Numba cache).
+The default run takes about 2 minutes on a 2-core machine; ``--quick`` under a minute; ``--against`` adds
+about 40 s per repeat, plus a minute or two while both trees compile their kernels into a temporary Numba cache.
+Timings on a shared machine vary by several percent between processes: give ``--against`` 9 repeats or more.
 """
 
 from __future__ import annotations

@@ -3,7 +3,9 @@
 ``git worktree add`` checks the other commit out in a temporary folder; each measurement runs in a fresh
 process (``PYTHONPATH`` set to that tree's ``src`` or this one's), the two trees taking turns (A B A B ...), so
 slow drifts of a shared machine hit both alike. Each process first loads (or compiles) its kernels, then times
-only the simulation. The benchmarks print the medians and the ratio after / before.
+only the simulation, in CPU time (one thread), the better of two. The benchmarks print, per case, the median
+over the processes of each tree and the ratio after / before. Processes of one tree differ by several percent
+on a shared machine (where the process lands in memory and on the CPU), so use several repeats.
 
 The measured code must use only API that both commits have: ``Scenario(...).replace(...)`` and
 ``simulate(scenario, seeds, threads=...)``.
@@ -36,9 +38,12 @@ for c in cases:
     built.append((sc, c["runs"]))
 rates = []
 for sc, runs in built:
-    t = time.perf_counter()
-    res = simulate(sc, range(runs), threads=1)
-    rates.append(float(res.steps.sum()) / (time.perf_counter() - t))
+    best = 0.0
+    for _ in range(2):  # the better of two: a neighbour's burst on the shared machine slows one, rarely both
+        t = time.process_time()
+        res = simulate(sc, range(runs), threads=1)
+        best = max(best, float(res.steps.sum()) / (time.process_time() - t))
+    rates.append(best)
 print(json.dumps(rates))
 """
 
