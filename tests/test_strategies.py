@@ -292,7 +292,8 @@ def test_an_edited_plugin_does_not_resume_into_its_old_store(tmp_path):
     assert first.returncode == 0 and "0 errors" in first.stderr, first.stderr
     _write(tmp_path / "walk.py", STEP.format(speed="0.5"))
     again = _cli("sweep", "exp.toml", "--out", "out", "--workers", "1", cwd=tmp_path)
-    assert again.returncode == 2 and "different runs than the stored ones" in again.stderr, again.stderr
+    assert again.returncode == 2, again.stderr
+    assert "different runs than the stored ones" in again.stderr and "strategy file was edited" in again.stderr
 
 
 def test_strategy_file_paths_in_toml_are_relative_to_the_file(tmp_path):

@@ -405,7 +405,8 @@ class Store:
         if manifest.get("plan_hash") not in (None, plan_hash(run_ids)):
             raise StoreError(
                 f"{self.folder}: this definition now resolves to different runs than the stored ones "
-                f"(parameters or defaults changed since version {manifest.get('package_version')}); "
+                f"(parameters or defaults changed since version {manifest.get('package_version')}, or a strategy "
+                "file was edited: a run ID includes a hash of its strategy's code); "
                 "choose another --out folder"
             )
 
