@@ -42,9 +42,22 @@ from shepherding.engine.world import (
     WI_MAXSTEPS,
 )
 
+_MODULES: dict[tuple[str, str], ModuleType] = {}  # generated once per pair and process: its text reads files
+
+
+def _pair_key(flock: Flock, strategy: Strategy) -> tuple[str, str]:
+    return flock.name, strategy.ref or f"{strategy.name}@{id(strategy):x}"
+
 
 def kernel_for(flock: Flock, strategy: Strategy) -> ModuleType:
     """The generated kernel module (``run_batch``, ``run_serial``, ``step_batch``) of a pair."""
+    key = _pair_key(flock, strategy)
+    if key not in _MODULES:
+        _MODULES[key] = _generate(flock, strategy)
+    return _MODULES[key]
+
+
+def _generate(flock: Flock, strategy: Strategy) -> ModuleType:
     ref = strategy.ref or strategy.name
     binding = "\n".join(
         [
@@ -137,16 +150,12 @@ def pack(scenarios: Sequence[Any], dtype: Any) -> Rows:
 # --- loading the cached build ----------------------------------------------------------------------------
 
 
-def _typeof(a: np.ndarray) -> Any:
-    return numba.typeof(a)
-
-
 def signature(dtype: str) -> tuple:
     """``run_batch``'s argument types for a float type: every kernel of every pair shares them."""
     f = np.dtype(dtype)
 
     def arr(ndim: int, kind: Any = f) -> Any:
-        return _typeof(np.zeros((1,) * ndim, dtype=kind))
+        return numba.typeof(np.zeros((1,) * ndim, dtype=kind))
 
     return (
         numba.typeof(1),
@@ -160,7 +169,7 @@ def signature(dtype: str) -> tuple:
     )  # fmt: skip
 
 
-_PREPARED: set[tuple[str, str, str]] = set()
+_PREPARED: set[tuple[tuple[str, str], str]] = set()  # (pair, dtype) loaded in this process
 
 
 def _in_cache(fn: Any, sig: tuple) -> bool:
@@ -174,8 +183,7 @@ def _in_cache(fn: Any, sig: tuple) -> bool:
 
 def cached(scenario: Any, dtype: str = "float64") -> bool:
     """Whether the scenario's kernel is loaded here or compiled in Numba's cache (so running it compiles nothing)."""
-    strategy = scenario.dog_strategy
-    if (registry.flock(scenario.model).name, strategy.ref or strategy.name, dtype) in _PREPARED:
+    if (_pair_key(registry.flock(scenario.model), scenario.dog_strategy), dtype) in _PREPARED:
         return True
     fn = kernel(scenario).run_batch
     sig = signature(dtype)
@@ -230,7 +238,7 @@ def prepare(scenario: Any, dtype: str = "float64") -> ModuleType:
     flock = registry.flock(scenario.model)
     strategy = scenario.dog_strategy
     module = kernel_for(flock, strategy)
-    key = (flock.name, strategy.ref or strategy.name, dtype)
+    key = (_pair_key(flock, strategy), dtype)
     if key in _PREPARED:
         return module
     sig = signature(dtype)

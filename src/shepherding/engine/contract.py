@@ -8,6 +8,7 @@ inlined into the loop, so a plug-in strategy runs at the speed of a built-in one
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import inspect
 import json
@@ -149,9 +150,10 @@ class Strategy:
             path = _source_of(self.step)
             object.__setattr__(self, "source", (str(path),) if path else ())
 
-    @property
+    @functools.cached_property
     def source_hash(self) -> str:
-        """Hash of the files the strategy's code comes from (stored with each run)."""
+        """Hash of the files the strategy's code comes from (stored with each run): read once, when first asked,
+        so it names the code this process loaded and compiled, not a later edit of the file."""
         files = [Path(p) for p in self.source if Path(p).is_file()]
         return source_hash(files) if files else ""
 
