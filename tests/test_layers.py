@@ -25,10 +25,12 @@ LAYERS: list[tuple[str, ...]] = [
     ("kernels", "reference"),  # a scenario's compiled kernel and NumPy reference
     ("results",),
     ("simulate",),
+    ("envs.registration",),  # the Gymnasium id, registered on import
     ("",),  # the package itself: ``from shepherding import Scenario, simulate``
     ("experiments",),
     ("analysis",),
     ("report", "viz.palette", "viz.frames", "viz.replay", "viz.video", "viz"),
+    ("envs",),  # the stepping core and the RL environments
     ("reproduce",),
     ("options",),  # the CLI's shared scenario options
     ("viz.cli",),

@@ -9,6 +9,7 @@ Quick start::
 """
 
 from shepherding.engine.contract import Strategy, StrategyError
+from shepherding.envs.registration import register_envs
 from shepherding.models.elfiqi.params import DogParams, SheepParams
 from shepherding.models.strombom.params import StrombomParams
 from shepherding.params import ArenaParams, DispersionParams, Switches, flock_radius
@@ -17,6 +18,8 @@ from shepherding.scenario import MODELS, Scenario
 from shepherding.simulate import simulate
 
 __version__ = "0.1.0"
+
+register_envs()  # gymnasium.make("shepherding/Herding-v0") after ``import shepherding``
 
 __all__ = [
     "MODELS",

@@ -169,7 +169,38 @@ def signature(dtype: str) -> tuple:
     )  # fmt: skip
 
 
-_PREPARED: set[tuple[tuple[str, str], str]] = set()  # (pair, dtype) loaded in this process
+def stepping_signatures(dtype: str) -> dict[str, tuple]:
+    """The stepping core's entry points (``advance_batch``, ``expert_batch``) and their argument types."""
+    f = np.dtype(dtype)
+
+    def arr(ndim: int, kind: Any = f) -> Any:
+        return numba.typeof(np.zeros((1,) * ndim, dtype=kind))
+
+    rows = (arr(2), arr(2, np.int64), arr(2), arr(2, np.int64), arr(2), arr(2, np.int64))
+    state = (arr(2),) * 8
+    return {
+        "advance_batch": (
+            *rows, *state, arr(2, np.uint64), arr(2, np.uint64),
+            arr(1, np.int64), arr(1, np.bool_), arr(1, np.int64), arr(1, np.int64),  # steps success in_goal bad
+            arr(2, np.int64), arr(2, np.int64), arr(2, np.float64),  # collect drive disp
+            arr(3), arr(2, np.bool_), numba.typeof(1), arr(1, np.bool_), arr(3, np.float64),  # actions ... last
+        ),
+        "expert_batch": (
+            rows[0], *rows[2:], *state, arr(2, np.uint64), arr(2), arr(2), arr(3, np.float64),
+        ),
+    }  # fmt: skip
+
+
+def entry_signatures(dtype: str, entries: Sequence[str] = ("run_batch",)) -> dict[str, tuple]:
+    """Argument types of the named entry points of a pair's kernel module."""
+    known = {"run_batch": signature(dtype), **stepping_signatures(dtype)}
+    unknown = [e for e in entries if e not in known]
+    if unknown:
+        raise ValueError(f"unknown kernel entry point(s) {unknown}; known: {sorted(known)}")
+    return {e: known[e] for e in entries}
+
+
+_PREPARED: set[tuple[tuple[str, str], str, str]] = set()  # (pair, dtype, entry point) loaded in this process
 
 
 def _in_cache(fn: Any, sig: tuple) -> bool:
@@ -183,24 +214,28 @@ def _in_cache(fn: Any, sig: tuple) -> bool:
 
 def cached(scenario: Any, dtype: str = "float64") -> bool:
     """Whether the scenario's kernel is loaded here or compiled in Numba's cache (so running it compiles nothing)."""
-    if (_pair_key(registry.flock(scenario.model), scenario.dog_strategy), dtype) in _PREPARED:
+    if (_pair_key(registry.flock(scenario.model), scenario.dog_strategy), dtype, "run_batch") in _PREPARED:
         return True
     fn = kernel(scenario).run_batch
     sig = signature(dtype)
     return sig in fn.overloads or _in_cache(fn, sig)
 
 
-def compile_here(flock: str, strategy: str, dtype: str) -> None:
-    """Compile a pair's kernel in this process (the child of :func:`prepare`), writing Numba's cache."""
+def compile_here(flock: str, strategy: str, dtype: str, entries: Sequence[str] = ("run_batch",)) -> None:
+    """Compile a pair's kernel entry points in this process (the child of :func:`prepare`), writing Numba's cache."""
     module = kernel_for(registry.flock(flock), registry.strategy(strategy))
-    module.run_batch.compile(signature(dtype))
+    for entry, sig in entry_signatures(dtype, entries).items():
+        getattr(module, entry).compile(sig)
 
 
-def _compile_in_subprocess(flock: Flock, strategy: Strategy, dtype: str) -> None:
+def _compile_in_subprocess(flock: Flock, strategy: Strategy, dtype: str, entries: Sequence[str]) -> None:
     root = str(Path(__file__).resolve().parent.parent)  # the folder holding this very package
     env = dict(os.environ)
     env["PYTHONPATH"] = root + os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else root
-    code = f"from shepherding.kernels import compile_here; compile_here({flock.name!r}, {strategy.ref!r}, {dtype!r})"
+    code = (
+        "from shepherding.kernels import compile_here; "
+        f"compile_here({flock.name!r}, {strategy.ref!r}, {dtype!r}, {tuple(entries)!r})"
+    )
     proc = subprocess.run(
         [sys.executable, "-c", code], env=env, stdin=subprocess.DEVNULL, capture_output=True, text=True
     )
@@ -221,7 +256,7 @@ def _compile_error(stderr: str) -> str:
     return (lines[-1] if lines else "no message")[:600]
 
 
-def prepare(scenario: Any, dtype: str = "float64") -> ModuleType:
+def prepare(scenario: Any, dtype: str = "float64", entries: Sequence[str] = ("run_batch",)) -> ModuleType:
     """The scenario's kernel module with ``run_batch`` loaded from Numba's cache (compiled there first if needed).
 
     Every process runs the *cached* build. A kernel that Numba compiles in the process that runs it can
@@ -234,21 +269,31 @@ def prepare(scenario: Any, dtype: str = "float64") -> ModuleType:
 
     Running a parallel kernel starts Numba's thread pool, after which a process may no longer fork
     safely (GNU OpenMP); compiling or loading alone does not. Sweeps call this before forking their workers.
+
+    ``entries`` names the entry points to load: ``run_batch`` (``simulate``), or the stepping core's
+    ``advance_batch`` and ``expert_batch`` (:func:`stepping_signatures`).
     """
     flock = registry.flock(scenario.model)
     strategy = scenario.dog_strategy
     module = kernel_for(flock, strategy)
-    key = (_pair_key(flock, strategy), dtype)
-    if key in _PREPARED:
-        return module
-    sig = signature(dtype)
-    fn = module.run_batch
+    pair = _pair_key(flock, strategy)
+    wanted = {e: sig for e, sig in entry_signatures(dtype, entries).items() if (pair, dtype, e) not in _PREPARED}
+    missing = [e for e, sig in wanted.items() if sig not in getattr(module, e).overloads]
+    if missing and strategy.ref and not all(_in_cache(getattr(module, e), wanted[e]) for e in missing):
+        try:
+            _compile_in_subprocess(flock, strategy, dtype, missing)
+        except (OSError, subprocess.SubprocessError) as e:  # no child processes here: compile in this process
+            warnings.warn(f"could not compile the kernels in a child process ({e})", RuntimeWarning, 2)
+    for entry, sig in wanted.items():
+        _load(module, entry, sig, flock, strategy, dtype)
+        _PREPARED.add((pair, dtype, entry))
+    return module
+
+
+def _load(module: ModuleType, entry: str, sig: tuple, flock: Flock, strategy: Strategy, dtype: str) -> None:
+    """Load (or, failing that, compile here, with a warning) one entry point of a pair's kernel module."""
+    fn = getattr(module, entry)
     if sig not in fn.overloads:
-        if not _in_cache(fn, sig) and strategy.ref:
-            try:
-                _compile_in_subprocess(flock, strategy, dtype)
-            except (OSError, subprocess.SubprocessError) as e:  # no child processes here: compile in this process
-                warnings.warn(f"could not compile the kernels in a child process ({e})", RuntimeWarning, 2)
         try:
             fn.compile(sig)
         except Exception as e:
@@ -266,10 +311,8 @@ def prepare(scenario: Any, dtype: str = "float64") -> ModuleType:
                 f"{why}; this process compiled it itself, and its results may differ in the last bits from those "
                 "of cached kernels (set NUMBA_CACHE_DIR to a writable folder, or define the strategy in a file)",
                 RuntimeWarning,
-                2,
+                3,
             )
-    _PREPARED.add(key)
-    return module
 
 
 def prepare_all(scenarios: Sequence[Any], dtype: str = "float64") -> None:

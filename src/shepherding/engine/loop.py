@@ -26,9 +26,23 @@ import numpy as np
 from shepherding.engine.dispersion import dispersion_index
 from shepherding.engine.geometry import flock_stats
 from shepherding.engine.grid import build_grid
-from shepherding.engine.jit import njit
+from shepherding.engine.jit import fconst, njit
 from shepherding.engine.rng import fill_uniform
-from shepherding.engine.world import MODE_COLLECT, W_CELL, W_DQ_R, W_GR, W_GX, W_GY, WI_DEVERY, WI_DNQ, WI_MAXSTEPS
+from shepherding.engine.world import (
+    ACTION_TARGET,
+    MODE_COLLECT,
+    MODE_EXTERNAL,
+    W_CELL,
+    W_DQ_R,
+    W_GR,
+    W_GX,
+    W_GY,
+    W_S_BETA,
+    W_SIZE,
+    WI_DEVERY,
+    WI_DNQ,
+    WI_MAXSTEPS,
+)
 
 # --- hooks, bound by engine.compose ------------------------------------------------------------------
 flock_step = None  # the flock's step (engine.contract.FLOCK_ARGS)
@@ -43,14 +57,62 @@ DOG_ISCRATCH = 2  # int scratch rows of length max(N, M) for the strategy
 
 
 @njit
+def external_dogs(world, bx, by, actions, control, kind, nbx, nby, tx, ty, mode, chased):
+    """Move the dogs under outside control (``control[j]``) by their actions (docs/environments.md#actions).
+
+    ``kind`` 0 (velocity): ``actions[j]`` is a vector in the unit disc (a longer one is scaled back to length
+    1) times S_beta. ``kind`` 1 (target): ``actions[j]`` is a point in field coordinates normalised to
+    [-1, 1] (-1 is 0, +1 is L); the dog walks to it at S_beta and stops on it. Either way the dog stays on the
+    field [0, L]^2. Its mode is ``MODE_EXTERNAL`` and its target the point it heads for.
+    """
+    s_beta = world[W_S_BETA]
+    size = world[W_SIZE]
+    half = fconst(size, 0.5) * size
+    zero = fconst(size, 0.0)
+    for j in range(bx.shape[0]):
+        if not control[j]:
+            continue
+        ax = actions[j, 0]
+        ay = actions[j, 1]
+        if kind == ACTION_TARGET:
+            gx = (ax + fconst(size, 1.0)) * half
+            gy = (ay + fconst(size, 1.0)) * half
+            dx = gx - bx[j]
+            dy = gy - by[j]
+            dist = math.sqrt(dx * dx + dy * dy)
+            if dist <= s_beta:
+                px, py = gx, gy
+            else:
+                px = bx[j] + dx * (s_beta / dist)
+                py = by[j] + dy * (s_beta / dist)
+        else:
+            r2 = ax * ax + ay * ay
+            if r2 > fconst(size, 1.0):
+                inv = fconst(size, 1.0) / math.sqrt(r2)
+                ax *= inv
+                ay *= inv
+            px = bx[j] + s_beta * ax
+            py = by[j] + s_beta * ay
+            gx, gy = px, py
+        nbx[j] = min(max(px, zero), size)
+        nby[j] = min(max(py, zero), size)
+        tx[j] = gx
+        ty[j] = gy
+        mode[j] = MODE_EXTERNAL
+        chased[j] = -1
+
+
+@njit
 def step_env(world, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy, grid, us, ud, ug,
-             fscr, fiscr, sscr, siscr, pos, tx, ty, mode, chased):  # fmt: skip
+             fscr, fiscr, sscr, siscr, pos, tx, ty, mode, chased, actions, control, kind):  # fmt: skip
     """Advance one environment by one synchronous step, in place (docs/model.md#step-summary, steps 1-6).
 
     ``grid`` is the obstacles' cell list (:func:`build_grid`); ``fscr``/``fiscr`` (rows, N) and
     ``sscr``/``siscr`` (rows, max(N, M)) are the flock's and the strategy's scratch; ``pos`` (6, max(N, M))
     receives the new state before it is committed; ``tx, ty, mode, chased`` (M,) receive each dog's target,
-    mode and chased sheep for this step.
+    mode and chased sheep for this step. The strategy moves every dog; then the dogs with ``control[j]``
+    (empty: none) are moved by ``actions`` instead (:func:`external_dogs`), after the strategy has drawn
+    and computed, so the random streams advance the same whoever moves the dogs.
     """
     n = x.shape[0]
     n_dogs = bx.shape[0]
@@ -63,6 +125,8 @@ def step_env(world, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy, grid, 
         nby[j] = np.nan
     dogs_step(world, sprm, sint, x, y, vx, vy, bx, by, ox, oy, cx, cy, far, spread, ud, sscr, siscr,
               tx, ty, mode, chased, nbx, nby)  # fmt: skip
+    if control.shape[0] > 0:
+        external_dogs(world, bx, by, actions, control, kind, nbx, nby, tx, ty, mode, chased)
     x[:] = nx
     y[:] = ny
     vx[:] = nvx
@@ -94,11 +158,14 @@ def _all_finite(x, y, bx, by):
 @njit
 def run_env(e, t_end, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy, rng_dyn, rng_disp,
             steps, success, in_goal, bad, collect, drive, disp,
-            record, rec_sheep, rec_dogs, rec_mode, rec_target, rec_chased):  # fmt: skip
+            record, rec_sheep, rec_dogs, rec_mode, rec_target, rec_chased, actions, control, kind, last):  # fmt: skip
     """Run environment ``e`` from step ``steps[e]`` until success, its step cap, step ``t_end`` or a
     non-finite state (``bad[e]`` = that step, else -1); write its results into the out arrays.
 
     ``disp`` must hold ``min(t_end, cap) // every + 1`` samples and the ``rec_*`` buffers ``t_end`` steps.
+    ``actions`` (B, M, 2), ``control`` (B, M) and ``kind`` drive dogs from outside (:func:`external_dogs`;
+    ``control`` of width 0: the strategy moves every dog); ``last`` (B, M, 4), unless of width 0, receives
+    each dog's target, mode and chased sheep of the last step.
     """
     t = steps[e]
     if success[e] or bad[e] >= 0:
@@ -148,11 +215,11 @@ def run_env(e, t_end, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by,
         fill_uniform(rng_dyn[e], ud)
         fill_uniform(rng_dyn[e], ug)
         step_env(w, fp, fi, sp, si, xe, ye, vxe, vye, bxe, bye, oxe, oye, grid, us, ud, ug,
-                 fscr, fiscr, sscr, siscr, pos, tx, ty, mode, chased)  # fmt: skip
+                 fscr, fiscr, sscr, siscr, pos, tx, ty, mode, chased, actions[e], control[e], kind)  # fmt: skip
         for j in range(n_dogs):
             if mode[j] == MODE_COLLECT:
                 collect[e, j] += 1
-            else:
+            elif mode[j] > MODE_COLLECT:
                 drive[e, j] += 1
         if record:
             for i in range(n):
@@ -173,10 +240,23 @@ def run_env(e, t_end, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by,
         if every > 0 and t % every == 0:
             disp[e, t // every] = dispersion_index(xe, ye, n_q, w[W_DQ_R], rng_disp[e], qx, qy)
         done = count == n
+    if last.shape[1] > 0 and t > steps[e]:
+        for j in range(n_dogs):
+            last[e, j, 0] = tx[j]
+            last[e, j, 1] = ty[j]
+            last[e, j, 2] = mode[j]
+            last[e, j, 3] = chased[j]
     steps[e] = t
     success[e] = done
     in_goal[e] = count
     bad[e] = -1 if finite else t
+
+
+@njit
+def _closed_loop(x):
+    """No dogs driven from outside: actions and control of width 0, no last-step output."""
+    b = x.shape[0]
+    return np.zeros((b, 0, 2), dtype=x.dtype), np.zeros((b, 0), dtype=np.bool_), np.zeros((b, 0, 4), dtype=np.float64)
 
 
 @njit(parallel=True)
@@ -184,10 +264,11 @@ def run_batch(t_end, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, 
               steps, success, in_goal, bad, collect, drive, disp,
               record, rec_sheep, rec_dogs, rec_mode, rec_target, rec_chased):  # fmt: skip
     """Run every environment of the batch up to step ``t_end`` (or its end), in parallel over environments."""
+    actions, control, last = _closed_loop(x)
     for e in nb.prange(x.shape[0]):
         run_env(e, t_end, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy, rng_dyn, rng_disp,
                 steps, success, in_goal, bad, collect, drive, disp,
-                record, rec_sheep, rec_dogs, rec_mode, rec_target, rec_chased)  # fmt: skip
+                record, rec_sheep, rec_dogs, rec_mode, rec_target, rec_chased, actions, control, 0, last)  # fmt: skip
 
 
 @njit
@@ -195,10 +276,11 @@ def run_serial(t_end, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by,
                steps, success, in_goal, bad, collect, drive, disp,
                record, rec_sheep, rec_dogs, rec_mode, rec_target, rec_chased):  # fmt: skip
     """``run_batch`` on one thread, where an exception raised by a step reaches the caller (diagnosis only)."""
+    actions, control, last = _closed_loop(x)
     for e in range(x.shape[0]):
         run_env(e, t_end, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy, rng_dyn, rng_disp,
                 steps, success, in_goal, bad, collect, drive, disp,
-                record, rec_sheep, rec_dogs, rec_mode, rec_target, rec_chased)  # fmt: skip
+                record, rec_sheep, rec_dogs, rec_mode, rec_target, rec_chased, actions, control, 0, last)  # fmt: skip
 
 
 @njit
@@ -214,7 +296,62 @@ def step_batch(world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy
     sscr = np.zeros((DOG_SCRATCH, width), dtype=x.dtype)
     siscr = np.zeros((DOG_ISCRATCH, width), dtype=np.int64)
     chased = np.zeros(n_dogs, dtype=np.int64)
+    actions, control, _ = _closed_loop(x)
     for e in range(x.shape[0]):
         grid = build_grid(ox[e], oy[e], world[e, W_CELL])
         step_env(world[e], fprm[e], fint[e], sprm[e], sint[e], x[e], y[e], vx[e], vy[e], bx[e], by[e], ox[e], oy[e],
-                 grid, us[e], ud[e], ug[e], fscr, fiscr, sscr, siscr, pos, tx[e], ty[e], mode[e], chased)  # fmt: skip
+                 grid, us[e], ud[e], ug[e], fscr, fiscr, sscr, siscr, pos, tx[e], ty[e], mode[e], chased,
+                 actions[e], control[e], 0)  # fmt: skip
+
+
+# --- the stepping core: one step per call, dogs driven from outside ---------------------------------------
+
+
+@njit(parallel=True)
+def advance_batch(world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy, rng_dyn, rng_disp,
+                  steps, success, in_goal, bad, collect, drive, disp, actions, control, kind, active, last):  # fmt: skip
+    """One step of every ``active`` environment that has not ended: :func:`run_env` itself, to ``steps[e] + 1``,
+    so a step here is the very step of ``run_batch`` (same code, same draws, same bits); the dogs with
+    ``control[e, j]`` follow ``actions[e, j]`` (``kind``: 0 velocity, 1 target), the others the strategy."""
+    n = x.shape[1]
+    n_dogs = bx.shape[1]
+    rec_sheep = np.zeros((0, 1, n, 2), dtype=x.dtype)
+    rec_dogs = np.zeros((0, 1, n_dogs, 2), dtype=x.dtype)
+    rec_mode = np.zeros((0, 0, n_dogs), dtype=np.int8)
+    rec_target = np.zeros((0, 0, n_dogs, 2), dtype=x.dtype)
+    rec_chased = np.zeros((0, 0, n_dogs), dtype=np.int32)
+    for e in nb.prange(x.shape[0]):
+        if active[e]:
+            run_env(e, steps[e] + 1, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy,
+                    rng_dyn, rng_disp, steps, success, in_goal, bad, collect, drive, disp,
+                    False, rec_sheep, rec_dogs, rec_mode, rec_target, rec_chased, actions, control, kind, last)  # fmt: skip
+
+
+@njit(parallel=True)
+def expert_batch(world, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy, rng_dyn, nbx, nby, last):
+    """Where the strategy would move every dog in the next step, without taking it: the strategy's step on the
+    current state with the very draws that step will make (taken from a copy of each stream), into ``nbx,
+    nby`` (B, M); ``last`` (B, M, 4) receives its targets, modes and chased sheep."""
+    n = x.shape[1]
+    n_dogs = bx.shape[1]
+    width = max(n, n_dogs)
+    for e in nb.prange(x.shape[0]):
+        stream = rng_dyn[e].copy()
+        us = np.empty((n, FLOCK_DRAWS), dtype=x.dtype)
+        ud = np.empty((n_dogs, DOG_DRAWS), dtype=x.dtype)
+        fill_uniform(stream, us)
+        fill_uniform(stream, ud)
+        sscr = np.zeros((DOG_SCRATCH, width), dtype=x.dtype)
+        siscr = np.zeros((DOG_ISCRATCH, width), dtype=np.int64)
+        tx = np.empty(n_dogs, dtype=x.dtype)
+        ty = np.empty(n_dogs, dtype=x.dtype)
+        mode = np.zeros(n_dogs, dtype=np.int64)
+        chased = np.zeros(n_dogs, dtype=np.int64)
+        cx, cy, far, spread = flock_stats(x[e], y[e])
+        dogs_step(world[e], sprm[e], sint[e], x[e], y[e], vx[e], vy[e], bx[e], by[e], ox[e], oy[e], cx, cy, far,
+                  spread, ud, sscr, siscr, tx, ty, mode, chased, nbx[e], nby[e])  # fmt: skip
+        for j in range(n_dogs):
+            last[e, j, 0] = tx[j]
+            last[e, j, 1] = ty[j]
+            last[e, j, 2] = mode[j]
+            last[e, j, 3] = chased[j]

@@ -34,10 +34,17 @@ from __future__ import annotations
 # Dog modes, recorded per step: 0 collecting, 1 + m driving as formation member d_m (C, CL, CR, ...).
 # A strategy without a formation writes 1 for every driving dog.
 MODE_COLLECT = 0
+MODE_EXTERNAL = -1  # a dog moved from outside (an action, the environments' stepping core)
+
+# Kinds of outside action (docs/environments.md#actions)
+ACTION_VELOCITY = 0  # a vector in the unit disc, times S_beta
+ACTION_TARGET = 1  # a point of the field (normalised to [-1, 1]) the dog walks to at S_beta
 
 
 def role_name(mode: int) -> str:
-    """'collect' or the formation role of a driving dog: C, CL, CR, CLL, CRR, ..."""
+    """'collect', 'external' (moved by an action) or the formation role of a driving dog: C, CL, CR, CLL, CRR, ..."""
+    if mode == MODE_EXTERNAL:
+        return "external"
     if mode <= MODE_COLLECT:
         return "collect"
     m = mode - 1

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from shepherding.engine.world import role_name
+from shepherding.engine.world import MODE_EXTERNAL, role_name
 from shepherding.results import Trajectory
 from shepherding.scenario import Scenario
 from shepherding.viz import palette
@@ -25,7 +25,9 @@ ROLE_COLOURS = palette.ROLES  # driving dogs, by formation member: C, CL, CR, CL
 
 
 def mode_colour(mode: int) -> str:
-    """Colour of a dog in ``mode`` (0 collect, 1 + m driving as formation member m)."""
+    """Colour of a dog in ``mode`` (0 collect, 1 + m driving as formation member m, -1 moved from outside)."""
+    if mode == MODE_EXTERNAL:
+        return palette.EXTERNAL
     return COLLECT_COLOUR if mode <= 0 else ROLE_COLOURS[(mode - 1) % len(ROLE_COLOURS)]
 
 

@@ -18,6 +18,7 @@ CENTRE = "#000000"  # the flock centre of mass Gamma
 CIRCLE = "#555555"  # the circles round Gamma, and target markers in legends
 DOG_EDGE = "#000000"  # the outline of a dog's disc
 COLLECT = "#d62728"  # a collecting dog, and the sheep it chases
+EXTERNAL = "#f5c400"  # a dog moved from outside (an action or a person), not by its strategy
 # driving dogs, by formation member: C, CL, CR, CLL, CRR, ... (cycled beyond eight)
 ROLES = ("#1f77b4", "#2ca02c", "#9467bd", "#17becf", "#8c564b", "#e377c2", "#bcbd22", "#ff7f0e")
 
@@ -34,6 +35,7 @@ NAMES = {
     CENTRE: "black",
     CIRCLE: "grey",
     COLLECT: "red",
+    EXTERNAL: "yellow",
     **dict(zip(ROLES, ("blue", "green", "purple", "cyan", "brown", "pink", "olive", "orange"), strict=True)),
 }
 
@@ -59,5 +61,6 @@ def as_dict() -> dict[str, object]:
         "dogEdge": DOG_EDGE,
         "circle": CIRCLE,
         "collect": COLLECT,
+        "external": EXTERNAL,
         "roles": list(ROLES),
     }

@@ -122,6 +122,17 @@ def write_video(
     return path
 
 
+def frame_image(trajectory: Trajectory, index: int = -1, *, dpi: int = 100) -> np.ndarray:
+    """One frame of a recorded run as an RGB image (H, W, 3) uint8, drawn as :func:`write_video` draws it
+    (800 x 640 pixels at dpi 100): the environments' ``render()``."""
+    f = frames(trajectory, 1)
+    width, height = _pixels(BASE_SIZE[0], dpi), _pixels(BASE_SIZE[1], dpi)
+    painter = _Painter(f, trajectory, width, height, dpi)
+    i = index % f.n_frames
+    rgba = np.asarray(painter.paint(i), dtype=np.uint8).reshape(height, width, 4)
+    return rgba[..., :3].copy()
+
+
 class _Painter:
     """A figure whose moving artists are updated in place for each frame."""
 
