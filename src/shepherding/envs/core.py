@@ -13,8 +13,9 @@ kernel. The Gymnasium and PettingZoo environments (:mod:`shepherding.envs.gym`,
 
 from __future__ import annotations
 
+import contextlib
 import numbers
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from typing import Any
 
 import numba
@@ -50,7 +51,8 @@ class HerdingCore:
         action: ``"velocity"`` (an action is a vector in the unit disc, times S_beta) or ``"target"`` (a point
             of the field, normalised to [-1, 1], that the dog walks to at S_beta); docs/environments.md#actions.
         dtype: the kernel's float type, ``"float64"`` (default) or ``"float32"``.
-        threads: Numba threads for this core's calls (default: all cores).
+        threads: Numba threads for this core's calls (default: all cores, or 1 for a single environment, where
+            starting the thread pool for every step costs more than it saves).
         allow_large: lift the work limits on N, M, obstacles and the step cap (shepherding.limits).
 
     Every environment must be :meth:`reset` (with its seed) before it is stepped. An environment that ended
@@ -74,6 +76,8 @@ class HerdingCore:
         check_choice("action", action, tuple(ACTIONS))
         check_choice("dtype", dtype, tuple(DTYPES))
         self.threads = None if threads is None else check_integer("threads", threads, 1, MAX_THREADS)
+        if self.threads is None and self.num_envs == 1:
+            self.threads = 1
         if not allow_large:
             check_scenario(scenario)
             check_work("seeds", self.num_envs)
@@ -186,7 +190,8 @@ class HerdingCore:
             self.drive[e] = 0
             self.last[e] = np.nan
             self.seeds[e] = seed
-        self._update_goal_distance()
+        with self.using_threads():
+            self._update_goal_distance()
         self.prev_goal_distance[idx] = self.goal_distance[idx]
 
     def _mask_indices(self, mask: Any) -> np.ndarray:
@@ -212,9 +217,7 @@ class HerdingCore:
             raise ValueError(f"{name} holds a value that is not finite (NaN or infinite) at index {tuple(bad)}")
         return np.ascontiguousarray(a, dtype=self.dtype)
 
-    def step(
-        self, actions: Any = None, control: Any = None, *, repeat: int = 1, active: Any = None
-    ) -> np.ndarray:
+    def step(self, actions: Any = None, control: Any = None, *, repeat: int = 1, active: Any = None) -> np.ndarray:
         """Advance every environment that has not ended (and is in ``active``, (B,) bool, if given) by
         ``repeat`` steps (fewer where an episode ends), holding the actions.
 
@@ -254,10 +257,7 @@ class HerdingCore:
         np.copyto(self.prev_x, self.x)
         np.copyto(self.prev_y, self.y)
         self.prev_goal_distance[:] = self.goal_distance
-        old_threads = numba.get_num_threads()
-        if self.threads is not None:
-            numba.set_num_threads(max(1, min(self.threads, numba.config.NUMBA_NUM_THREADS)))
-        try:
+        with self.using_threads():
             for _ in range(repeat):
                 np.copyto(self.prev_bx, self.bx)
                 np.copyto(self.prev_by, self.by)
@@ -265,10 +265,21 @@ class HerdingCore:
                 go &= ~self.ended
                 if not go.any():
                     break
-        finally:
-            numba.set_num_threads(old_threads)
-        self._update_goal_distance()
+            self._update_goal_distance()
         return self.steps - start
+
+    @contextlib.contextmanager
+    def using_threads(self) -> Iterator[None]:
+        """Run the enclosed kernel calls on this core's ``threads``."""
+        if self.threads is None:
+            yield
+            return
+        old = numba.get_num_threads()
+        numba.set_num_threads(max(1, min(self.threads, numba.config.NUMBA_NUM_THREADS)))
+        try:
+            yield
+        finally:
+            numba.set_num_threads(old)
 
     def _advance(self, acts: np.ndarray, ctrl: np.ndarray, go: np.ndarray) -> None:
         r = self.rows
@@ -304,10 +315,11 @@ class HerdingCore:
         nby = np.zeros((b, m), dtype=self.dtype)
         last = np.zeros((b, m, 4))
         r = self.rows
-        self.module.expert_batch(
-            r.world, r.fprm, r.fint, r.sprm, r.sint, self.x, self.y, self.vx, self.vy, self.bx, self.by,
-            self.ox, self.oy, self.rng_dynamics, nbx, nby, last,
-        )  # fmt: skip
+        with self.using_threads():
+            self.module.expert_batch(
+                r.world, r.fprm, r.fint, r.sprm, r.sint, self.x, self.y, self.vx, self.vy, self.bx, self.by,
+                self.ox, self.oy, self.rng_dynamics, nbx, nby, last,
+            )  # fmt: skip
         return np.stack([nbx, nby], axis=-1).astype(np.float64)
 
     def expert_actions(self) -> np.ndarray:

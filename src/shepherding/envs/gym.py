@@ -43,7 +43,8 @@ def scenario_from(scenario: Scenario | None, fields: dict[str, Any]) -> Scenario
         raise TypeError(
             f"unknown keyword argument(s) {', '.join(unknown)}: an environment takes Scenario fields "
             f"({', '.join(sorted(_SCENARIO_FIELDS))}) and observation, k_nearest, grid_size, action, reward, "
-            "action_repeat, dtype, threads"
+            "action_repeat, render_mode, dtype, threads (a vector env also num_envs and autoreset_mode, the "
+            "PettingZoo env reward_mode)"
         )
     if scenario is not None and not isinstance(scenario, Scenario):
         raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
@@ -84,10 +85,16 @@ class _Batch:
         dtype: str,
         threads: int | None,
         fields: dict[str, Any],
+        per_dog_rewards: bool = False,
     ) -> None:
         self.scenario = scenario_from(scenario, fields)
         self.observation = observation(observation_kind, k_nearest=k_nearest, grid_size=grid_size)
         self.reward_fn = reward_function(reward)
+        if not per_dog_rewards and getattr(getattr(self.reward_fn, "params", None), "per_dog", False):
+            raise ValueError(
+                "reward: per_dog rewards give each dog its own reward; this environment has one reward per "
+                "environment (use the PettingZoo environment, shepherding.envs.parallel_env, for rewards per dog)"
+            )
         self.action_repeat = check_integer("action_repeat", action_repeat, 1, MAX_ACTION_REPEAT)
         self.core = HerdingCore(self.scenario, num_envs, action=action, dtype=dtype, threads=threads)
         self.squeeze = self.core.n_dogs == 1
@@ -225,7 +232,9 @@ class HerdingEnv(gym.Env):
         sheep = np.stack([h[0] for h in self._history])
         dogs = np.stack([h[1] for h in self._history])
         # before the first step, one decision row with no target (the viewer draws a frame's decision)
-        last = np.stack([h[2] for h in self._history[1:]]) if len(self._history) > 1 else np.full((1, c.n_dogs, 4), np.nan)
+        last = (
+            np.stack([h[2] for h in self._history[1:]]) if len(self._history) > 1 else np.full((1, c.n_dogs, 4), np.nan)
+        )
         moved = dogs[1:] if len(self._history) > 1 else dogs
         return Trajectory(
             sheep=sheep,
@@ -347,7 +356,9 @@ class HerdingVectorEnv(VectorEnv):
         if mask is not None:
             mask = np.asarray(mask)
             if mask.shape != (self.num_envs,) or mask.dtype != np.bool_ or not mask.any():
-                raise ValueError(f"options['reset_mask'] must be a bool array of shape ({self.num_envs},), not all False")
+                raise ValueError(
+                    f"options['reset_mask'] must be a bool array of shape ({self.num_envs},), not all False"
+                )
             idx = np.flatnonzero(mask)
         else:
             idx = np.arange(self.num_envs)

@@ -65,6 +65,11 @@ class Observation:
         """The batch's observations, (B, *shape), into ``out`` if given."""
         if out is None:
             out = np.zeros((core.num_envs, *self.shape(core)), dtype=self.dtype)
+        with core.using_threads():
+            self._compute(core, out)
+        return out
+
+    def _compute(self, core: HerdingCore, out: np.ndarray) -> None:
         gx, gy = core.goal
         if self.kind == "features":
             observe.features(core.x, core.y, core.bx, core.by, core.prev_bx, core.prev_by, core.size,
@@ -74,7 +79,6 @@ class Observation:
                               core.size, core.dog_speed, gx, gy, core.goal_radius, out)  # fmt: skip
         else:
             observe.grid(core.x, core.y, core.bx, core.by, core.ox, core.oy, core.size, gx, gy, core.goal_radius, out)
-        return out
 
 
 def observation(kind: Any = "features", **options: Any) -> Observation:

@@ -83,7 +83,7 @@ class HerdingParallelEnv(ParallelEnv):
         if reward_mode is not None and reward_mode not in REWARD_MODES:
             raise ValueError(f"reward_mode={reward_mode!r} is not allowed; choose 'team', 'per_dog' or None")
         self._b = _Batch(1, scenario, observation, k_nearest, grid_size, action, reward, action_repeat, dtype,
-                         threads, fields)  # fmt: skip
+                         threads, fields, per_dog_rewards=True)  # fmt: skip
         self.scenario = self._b.scenario
         self.core = self._b.core
         self.render_mode = render_mode
