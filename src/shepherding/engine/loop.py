@@ -309,7 +309,8 @@ def step_batch(world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy
 
 @njit(parallel=True)
 def advance_batch(world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy, rng_dyn, rng_disp,
-                  steps, success, in_goal, bad, collect, drive, disp, actions, control, kind, active, last):  # fmt: skip
+                  steps, success, in_goal, bad, collect, drive, disp,
+                  actions, control, kind, active, last):  # fmt: skip
     """One step of every ``active`` environment that has not ended: :func:`run_env` itself, to ``steps[e] + 1``,
     so a step here is the very step of ``run_batch`` (same code, same draws, same bits); the dogs with
     ``control[e, j]`` follow ``actions[e, j]`` (``kind``: 0 velocity, 1 target), the others the strategy."""
@@ -324,7 +325,8 @@ def advance_batch(world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox,
         if active[e]:
             run_env(e, steps[e] + 1, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy,
                     rng_dyn, rng_disp, steps, success, in_goal, bad, collect, drive, disp,
-                    False, rec_sheep, rec_dogs, rec_mode, rec_target, rec_chased, actions, control, kind, last)  # fmt: skip
+                    False, rec_sheep, rec_dogs, rec_mode, rec_target, rec_chased,
+                    actions, control, kind, last)  # fmt: skip
 
 
 @njit(parallel=True)

@@ -132,9 +132,12 @@ G_SHEEP, G_DOGS, G_OBSTACLES, G_GOAL, N_CHANNELS = range(5)
 
 @njit(parallel=True)
 def grid(x, y, bx, by, ox, oy, size, gx, gy, gr, out):
-    """An image of the field (out: (B, H, W, 4) uint8; row r holds y in [r L/H, (r+1) L/H), as the pictures
-    draw it, y growing downwards; column c holds x in [c L/W, (c+1) L/W)), one cell per L/W x L/H of the field: sheep (64 per sheep in the cell, up to 255), dogs (255), obstacles (255) and the goal (255 for
-    a cell whose centre is inside it). Agents off the field are not drawn."""
+    """An image of the field, out: (B, H, W, 4) uint8, one cell per L/W x L/H of the field.
+
+    Row r holds y in [r L/H, (r+1) L/H) and column c holds x in [c L/W, (c+1) L/W), as the pictures draw the
+    field (y growing downwards). Channels: sheep (64 per sheep in the cell, up to 255), dogs (255), obstacles
+    (255) and the goal (255 for a cell whose centre is inside it). Agents off the field are not drawn.
+    """
     b = x.shape[0]
     h, w = out.shape[1], out.shape[2]
     n = x.shape[1]

@@ -15,7 +15,7 @@ starts, and in a vector env, environment i starts from ``s + i``.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -150,7 +150,7 @@ class HerdingEnv(gym.Env):
     ``info`` holds the run's ``steps``, ``success`` and ``fraction_in_goal``.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 30}
 
     def __init__(
         self,
@@ -281,7 +281,7 @@ class HerdingVectorEnv(VectorEnv):
     ``SyncVectorEnv`` over :class:`HerdingEnv` does (tests/test_envs_gym.py checks it), only faster.
     """
 
-    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+    metadata: ClassVar[dict[str, Any]] = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
     def __init__(
         self,
