@@ -40,6 +40,7 @@ TOOLING = (
     ". .venv/bin/activate",
     "ruff ",
     "python benchmarks/",
+    "python examples/",
 )
 # Executed in the default run: seconds each once the kernels are compiled.
 CHEAP = ("shepherding run ", "shepherding status ")

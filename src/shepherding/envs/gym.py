@@ -130,7 +130,56 @@ class _Batch:
         return {"steps": c.steps.copy(), "success": c.success.copy(), "fraction_in_goal": c.fraction_in_goal}
 
 
-class HerdingEnv(gym.Env):
+class RecordsEpisode:
+    """Recording and drawing of a one-environment core (``self.core``, ``self.scenario``, ``self.render_mode``):
+    :class:`HerdingEnv` and the PettingZoo environment render the same way."""
+
+    core: HerdingCore
+    scenario: Scenario
+    render_mode: str | None
+    _history: list[tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+    def _remember(self) -> None:
+        c = self.core
+        self._history.append((c.sheep[0], c.dogs[0], c.last[0].copy()))
+
+    def trajectory(self) -> Any:
+        """The episode so far as a :class:`~shepherding.results.Trajectory` (with ``render_mode="rgb_array"``)."""
+        from shepherding.results import Trajectory
+
+        if not self._history:
+            raise RuntimeError("no episode recorded: make the environment with render_mode='rgb_array' and reset it")
+        c = self.core
+        sheep = np.stack([h[0] for h in self._history])
+        dogs = np.stack([h[1] for h in self._history])
+        # before the first step, one decision row with no target (the viewer draws a frame's decision)
+        last = (
+            np.stack([h[2] for h in self._history[1:]]) if len(self._history) > 1 else np.full((1, c.n_dogs, 4), np.nan)
+        )
+        moved = dogs[1:] if len(self._history) > 1 else dogs
+        return Trajectory(
+            sheep=sheep,
+            dogs=dogs,
+            modes=np.nan_to_num(last[..., 2], nan=-1).astype(np.int8),
+            targets=np.where(np.isnan(last[..., :2]), moved, last[..., :2]),
+            chased=np.nan_to_num(last[..., 3], nan=-1).astype(np.int32),
+            obstacles=c.obstacles[0],
+            seed=int(c.seeds[0]),
+            success=bool(c.success[0]),
+            steps=len(self._history) - 1,
+            scenario=self.scenario.to_dict(),
+        )
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gym.logger.warn("render() without a render_mode: make the environment with render_mode='rgb_array'")
+            return None
+        from shepherding.viz.video import frame_image
+
+        return frame_image(self.trajectory(), -1)
+
+
+class HerdingEnv(RecordsEpisode, gym.Env):
     """One herding environment for Gymnasium (docs/environments.md#gymnasium).
 
     Args:
@@ -215,47 +264,6 @@ class HerdingEnv(gym.Env):
         """The action the scenario's strategy would take now (:meth:`HerdingCore.expert_actions`)."""
         a = self.core.expert_actions()[0]
         return a[0] if self._b.squeeze else a
-
-    # --- rendering ---------------------------------------------------------------------------------------
-
-    def _remember(self) -> None:
-        c = self.core
-        self._history.append((c.sheep[0], c.dogs[0], c.last[0].copy()))
-
-    def trajectory(self) -> Any:
-        """The episode so far as a :class:`~shepherding.results.Trajectory` (with ``render_mode="rgb_array"``)."""
-        from shepherding.results import Trajectory
-
-        if not self._history:
-            raise RuntimeError("no episode recorded: make the environment with render_mode='rgb_array' and reset it")
-        c = self.core
-        sheep = np.stack([h[0] for h in self._history])
-        dogs = np.stack([h[1] for h in self._history])
-        # before the first step, one decision row with no target (the viewer draws a frame's decision)
-        last = (
-            np.stack([h[2] for h in self._history[1:]]) if len(self._history) > 1 else np.full((1, c.n_dogs, 4), np.nan)
-        )
-        moved = dogs[1:] if len(self._history) > 1 else dogs
-        return Trajectory(
-            sheep=sheep,
-            dogs=dogs,
-            modes=np.nan_to_num(last[..., 2], nan=-1).astype(np.int8),
-            targets=np.where(np.isnan(last[..., :2]), moved, last[..., :2]),
-            chased=np.nan_to_num(last[..., 3], nan=-1).astype(np.int32),
-            obstacles=c.obstacles[0],
-            seed=int(c.seeds[0]),
-            success=bool(c.success[0]),
-            steps=len(self._history) - 1,
-            scenario=self.scenario.to_dict(),
-        )
-
-    def render(self) -> np.ndarray | None:
-        if self.render_mode is None:
-            gym.logger.warn("render() without a render_mode: make the environment with render_mode='rgb_array'")
-            return None
-        from shepherding.viz.video import frame_image
-
-        return frame_image(self.trajectory(), -1)
 
 
 _AUTORESET = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP}

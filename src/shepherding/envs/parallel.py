@@ -14,12 +14,12 @@ import dataclasses
 from typing import Any, ClassVar
 
 import numpy as np
-from gymnasium import logger, spaces
+from gymnasium import spaces
 from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
 from shepherding.envs.core import check_seed
-from shepherding.envs.gym import HerdingEnv, _Batch, _run_seed
+from shepherding.envs.gym import RecordsEpisode, _Batch, _run_seed
 from shepherding.envs.observations import Observation
 from shepherding.envs.rewards import DefaultReward, evaluate_reward
 from shepherding.scenario import Scenario
@@ -32,7 +32,7 @@ def agent_name(j: int) -> str:
     return f"dog_{j}"
 
 
-class HerdingParallelEnv(ParallelEnv):
+class HerdingParallelEnv(RecordsEpisode, ParallelEnv):
     """One herding environment with its M dogs as PettingZoo agents (docs/environments.md#pettingzoo).
 
     Args:
@@ -241,24 +241,6 @@ class HerdingParallelEnv(ParallelEnv):
             raise RuntimeError("call reset() before expert_actions()")
         a = self.core.expert_actions()[0]
         return {ag: a[self._index[ag]].copy() for ag in self.agents}
-
-    # --- rendering: recorded and drawn as HerdingEnv does ------------------------------------------------
-
-    def _remember(self) -> None:
-        HerdingEnv._remember(self)  # type: ignore[arg-type]  # reads only core and _history
-
-    def trajectory(self) -> Any:
-        """The episode so far as a :class:`~shepherding.results.Trajectory` (with ``render_mode="rgb_array"``)."""
-        return HerdingEnv.trajectory(self)  # type: ignore[arg-type]  # reads only core, scenario and _history
-
-    def render(self) -> np.ndarray | None:
-        """The current frame as an RGB image (H, W, 3) uint8, as ``shepherding animate`` draws it."""
-        if self.render_mode is None:
-            logger.warn("render() without a render_mode: make the environment with render_mode='rgb_array'")
-            return None
-        from shepherding.viz.video import frame_image
-
-        return frame_image(self.trajectory(), -1)
 
     def close(self) -> None:
         self._history = []
