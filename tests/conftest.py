@@ -24,6 +24,24 @@ CHROMIUM_ARGS = [
     "--disable-extensions",
     "--no-first-run",
 ]
+
+
+def pytest_sessionstart(session: pytest.Session) -> None:
+    """Compile the built-in kernels the suite runs, several at once (one per core), before the first test needs
+    one: each compiles single-threaded in a child process, and the tests then load them from Numba's cache."""
+    if os.environ.get("SHEPHERDING_NO_WARMUP") == "1":
+        return
+    from shepherding import Scenario
+    from shepherding.kernels import compile_missing
+
+    elfiqi, strombom = Scenario(), Scenario(model="strombom")
+    cross = [Scenario(strategy="strombom"), Scenario(model="strombom", strategy="elfiqi")]
+    jobs = [(sc, dtype, ("run_batch",)) for sc in (elfiqi, strombom) for dtype in ("float64", "float32")]
+    jobs += [(sc, "float64", ("run_batch",)) for sc in cross]
+    jobs += [(sc, "float64", ("advance_batch", "expert_batch")) for sc in (elfiqi, strombom)]
+    compile_missing(jobs, workers=os.cpu_count() or 2)
+
+
 ARTIFACTS = Path(os.environ.get("SHEPHERDING_TEST_ARTIFACTS", Path(__file__).parent / "artifacts"))
 
 

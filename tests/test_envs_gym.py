@@ -32,7 +32,9 @@ def test_make_vec_vector_entry_point_is_a_native_vector_env():
     obs, info = env.reset(seed=3)
     assert obs.shape == (8, 24) and env.observation_space.contains(obs)
     assert info["steps"].tolist() == [0] * 8 and info["_steps"].all()
-    same = gym.make_vec(ENV_ID, num_envs=8, vectorization_mode="vector_entry_point", autoreset_mode="same_step", **SMALL)
+    same = gym.make_vec(
+        ENV_ID, num_envs=8, vectorization_mode="vector_entry_point", autoreset_mode="same_step", **SMALL
+    )
     assert same.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
 
 

@@ -315,6 +315,28 @@ def _load(module: ModuleType, entry: str, sig: tuple, flock: Flock, strategy: St
             )
 
 
+def compile_missing(jobs: Sequence[tuple[Any, str, Sequence[str]]], workers: int = 2) -> int:
+    """Compile into Numba's cache, in up to ``workers`` child processes at once, the kernels of ``jobs``
+    (``(scenario, dtype, entries)``) that it lacks; returns how many were compiled. Nothing is loaded here:
+    each process loads what it runs (:func:`prepare`). Compiling is single-threaded, so a machine with
+    several cores compiles several pairs in the time of one (the test suite warms its cache this way)."""
+    todo = []
+    for sc, dtype, entries in jobs:
+        flock, strategy = registry.flock(sc.model), sc.dog_strategy
+        if not strategy.ref:
+            continue
+        module = kernel_for(flock, strategy)
+        missing = [e for e, sig in entry_signatures(dtype, entries).items() if not _in_cache(getattr(module, e), sig)]
+        if missing:
+            todo.append((flock, strategy, dtype, missing))
+    if todo:
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(max(1, workers)) as pool:
+            list(pool.map(lambda job: _compile_in_subprocess(*job), todo))
+    return len(todo)
+
+
 def prepare_all(scenarios: Sequence[Any], dtype: str = "float64") -> None:
     """:func:`prepare` every distinct (flock, strategy) pair among ``scenarios``."""
     seen: set[tuple[str, str]] = set()
