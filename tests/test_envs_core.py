@@ -98,11 +98,11 @@ def test_target_action_walks_at_s_beta_and_stops_on_the_target():
     size, s = SMALL.arena.size, SMALL.dog_speed
     dog = core.dogs[0, 0]
     goal = dog + np.array([0.5 * s, 0.0])  # within reach: lands on it
-    core.step(((goal / size) * 2 - 1)[None, None])
+    core.step((goal / size - 0.5)[None, None])
     np.testing.assert_allclose(core.dogs[0, 0], goal, atol=1e-9)
-    far = np.array([0.0, 0.0])  # the field's corner: one step of length S_beta towards it
+    far = np.array([0.0, 0.0])  # the field's corner (-1/2, -1/2): one step of length S_beta towards it
     before = core.dogs[0, 0]
-    core.step(np.array([[[-1.0, -1.0]]]))
+    core.step(np.array([[[-0.5, -0.5]]]))
     step = core.dogs[0, 0] - before
     assert math.isclose(np.linalg.norm(step), s, rel_tol=1e-9)
     np.testing.assert_allclose(step / s, (far - before) / np.linalg.norm(far - before), atol=1e-9)
@@ -110,7 +110,7 @@ def test_target_action_walks_at_s_beta_and_stops_on_the_target():
 
 @settings(max_examples=40, deadline=None)
 @given(ax=st.floats(-1e6, 1e6), ay=st.floats(-1e6, 1e6))
-def test_an_external_dog_never_steps_further_than_s_beta_nor_leaves_the_field(ax, ay):
+def test_an_external_dog_never_steps_further_than_s_beta_nor_leaves_the_grown_field(ax, ay):
     core = _one_env()
     core.reset([3])
     start = core.dogs[0, 0]
@@ -166,9 +166,9 @@ def test_expert_velocity_actions_move_the_dog_where_the_strategy_would_within_s_
         want = predicted - start
         got = core.dogs - start
         length = np.linalg.norm(want, axis=-1)
-        inside = ((predicted > 0) & (predicted < sc.arena.size)).all(axis=-1)  # an action never leaves the field
-        inside &= ((start + want * np.minimum(1, sc.dog_speed / length)[..., None]) > 0).all(axis=-1)
-        inside &= ((start + want * np.minimum(1, sc.dog_speed / length)[..., None]) < sc.arena.size).all(axis=-1)
+        lo, hi = -sc.arena.size / 2, 1.5 * sc.arena.size  # an action never takes a dog beyond the grown field
+        reach = start + want * np.minimum(1, sc.dog_speed / length)[..., None]
+        inside = ((predicted > lo) & (predicted < hi) & (reach > lo) & (reach < hi)).all(axis=-1)
         short = (length <= sc.dog_speed) & inside
         np.testing.assert_allclose(got[short], want[short], atol=1e-5 * sc.dog_speed)
         long = (length > sc.dog_speed) & inside & ~core.ended[:, None]
@@ -251,7 +251,7 @@ def test_features_have_a_size_independent_of_n_and_say_what_they_claim():
     dog = core.dogs[0, 0]
     sheep = core.sheep[0]
     centre = sheep.mean(axis=0)
-    np.testing.assert_allclose(row[observe.F_X : observe.F_Y + 1], 2 * dog / size - 1, atol=1e-6)
+    np.testing.assert_allclose(row[observe.F_X : observe.F_Y + 1], dog / size - 0.5, atol=1e-6)
     np.testing.assert_allclose(row[observe.F_CX : observe.F_CY + 1], (centre - dog) / size, atol=1e-6)
     np.testing.assert_allclose(row[observe.F_GX : observe.F_GY + 1], (np.array(core.goal) - dog) / size, atol=1e-6)
     near = np.argsort(np.linalg.norm(sheep - dog, axis=1), kind="stable")[:5]
@@ -276,8 +276,8 @@ def test_positions_hold_every_agent_and_the_goal():
     core.reset([0, 1])
     obs = Observation("positions").compute(core)
     assert obs.shape == (2, 7 + 2 + 1, 4)
-    np.testing.assert_allclose(obs[:, :7, :2], 2 * core.sheep / sc.arena.size - 1, atol=1e-6)
-    np.testing.assert_allclose(obs[:, 7:9, :2], 2 * core.dogs / sc.arena.size - 1, atol=1e-6)
+    np.testing.assert_allclose(obs[:, :7, :2], core.sheep / sc.arena.size - 0.5, atol=1e-6)
+    np.testing.assert_allclose(obs[:, 7:9, :2], core.dogs / sc.arena.size - 0.5, atol=1e-6)
     np.testing.assert_allclose(obs[:, 9, 2], sc.arena.goal_radius / sc.arena.size, atol=1e-6)
 
 
@@ -313,22 +313,24 @@ def _transition(core: HerdingCore, taken: np.ndarray, was: np.ndarray) -> Transi
                       core.prev_goal_distance.copy(), core.goal_distance.copy())  # fmt: skip
 
 
-def _mean_goal_distance(sheep: np.ndarray, goal, radius: float) -> np.ndarray:
-    return np.maximum(np.linalg.norm(sheep - np.asarray(goal), axis=-1) - radius, 0).mean(axis=-1)
+def _mean_goal_distance(sheep: np.ndarray, goal, radius: float, cap: float) -> np.ndarray:
+    return np.clip(np.linalg.norm(sheep - np.asarray(goal), axis=-1) - radius, 0, cap).mean(axis=-1)
 
 
 def test_default_reward_is_progress_plus_bonus_minus_step_cost():
     sc = Scenario(n_sheep=10, n_dogs=2, max_steps=2000)
     core = HerdingCore(sc, 4)
     core.reset([0, 1, 2, 3])
-    params = RewardParams(progress=2.0, success_bonus=5.0, step_cost=0.1)
-    team, per_dog = DefaultReward(params), DefaultReward(RewardParams(2.0, 5.0, 0.1, per_dog=True))
+    params = RewardParams(progress=2.0, success_bonus=5.0, step_cost=0.1, distance_cap=0.3)
+    team = DefaultReward(params)
+    per_dog = DefaultReward(RewardParams(2.0, 5.0, 0.1, distance_cap=0.3, per_dog=True))
+    cap = 0.3 * sc.arena.size
     seen_success = False
     while not core.ended.all():
-        before = _mean_goal_distance(core.sheep, core.goal, core.goal_radius)
+        before = _mean_goal_distance(core.sheep, core.goal, core.goal_radius, cap)
         was = core.success.copy()
         taken = core.step(None, repeat=3)
-        after = _mean_goal_distance(core.sheep, core.goal, core.goal_radius)
+        after = _mean_goal_distance(core.sheep, core.goal, core.goal_radius, cap)
         t = _transition(core, taken, was)
         want = 2.0 * (before - after) / sc.sheep.speed + 5.0 * (core.success & ~was) - 0.1 * taken
         want = np.where(taken > 0, want, 0.0)

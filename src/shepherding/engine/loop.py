@@ -61,22 +61,24 @@ def external_dogs(world, bx, by, actions, control, kind, nbx, nby, tx, ty, mode,
     """Move the dogs under outside control (``control[j]``) by their actions (docs/environments.md#actions).
 
     ``kind`` 0 (velocity): ``actions[j]`` is a vector in the unit disc (a longer one is scaled back to length
-    1) times S_beta. ``kind`` 1 (target): ``actions[j]`` is a point in field coordinates normalised to
-    [-1, 1] (-1 is 0, +1 is L); the dog walks to it at S_beta and stops on it. Either way the dog stays on the
-    field [0, L]^2. Its mode is ``MODE_EXTERNAL`` and its target the point it heads for.
+    1) times S_beta. ``kind`` 1 (target): ``actions[j]`` is a point a, the position (a + 1/2) L (the field
+    [0, L] is a in [-1/2, 1/2]); the dog walks to it at S_beta and stops on it. Either way the dog stays within
+    the field grown by L/2 on every side, [-L/2, 3L/2]^2: room to get behind a sheep that left the field (the
+    goal lies on its edge). Its mode is ``MODE_EXTERNAL`` and its target the point it heads for.
     """
     s_beta = world[W_S_BETA]
     size = world[W_SIZE]
     half = fconst(size, 0.5) * size
-    zero = fconst(size, 0.0)
+    lo = -half
+    hi = size + half
     for j in range(bx.shape[0]):
         if not control[j]:
             continue
         ax = actions[j, 0]
         ay = actions[j, 1]
         if kind == ACTION_TARGET:
-            gx = (ax + fconst(size, 1.0)) * half
-            gy = (ay + fconst(size, 1.0)) * half
+            gx = ax * size + half
+            gy = ay * size + half
             dx = gx - bx[j]
             dy = gy - by[j]
             dist = math.sqrt(dx * dx + dy * dy)
@@ -94,8 +96,8 @@ def external_dogs(world, bx, by, actions, control, kind, nbx, nby, tx, ty, mode,
             px = bx[j] + s_beta * ax
             py = by[j] + s_beta * ay
             gx, gy = px, py
-        nbx[j] = min(max(px, zero), size)
-        nby[j] = min(max(py, zero), size)
+        nbx[j] = min(max(px, lo), hi)
+        nby[j] = min(max(py, lo), hi)
         tx[j] = gx
         ty[j] = gy
         mode[j] = MODE_EXTERNAL

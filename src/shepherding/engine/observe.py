@@ -1,8 +1,9 @@
 """Observations and progress measures of a batch of environments, for the stepping core
 (docs/environments.md#observations). Model-agnostic: they read positions only.
 
-Coordinates are normalised to the field: a position p becomes 2 p / L - 1 (the field is [-1, 1]^2), a
-displacement d becomes d / L, a dog's velocity its last step over S_beta; every value is clipped to [-1, 1].
+Coordinates are normalised to the field: a position p becomes p / L - 1/2 (the field is [-1/2, 1/2]^2, and
+[-1, 1]^2 the field grown by L/2 on every side, where an action may take a dog), a displacement d becomes
+d / L, a dog's velocity its last step over S_beta; every value is clipped to [-1, 1].
 """
 
 from __future__ import annotations
@@ -64,8 +65,8 @@ def features(x, y, bx, by, pbx, pby, size, s_beta, gx, gy, gr, k, out):
             row = out[e, j]
             dx0 = bx[e, j]
             dy0 = by[e, j]
-            row[F_X] = _clip(2.0 * dx0 * inv - 1.0)
-            row[F_Y] = _clip(2.0 * dy0 * inv - 1.0)
+            row[F_X] = _clip(dx0 * inv - 0.5)
+            row[F_Y] = _clip(dy0 * inv - 0.5)
             row[F_VX] = _clip((dx0 - pbx[e, j]) / s_beta)
             row[F_VY] = _clip((dy0 - pby[e, j]) / s_beta)
             row[F_CX] = _clip((cx - dx0) * inv)
@@ -109,19 +110,19 @@ def positions(x, y, vx, vy, bx, by, pbx, pby, size, s_beta, gx, gy, gr, out):
     inv = 1.0 / size
     for e in nb.prange(b):
         for i in range(n):
-            out[e, i, 0] = _clip(2.0 * x[e, i] * inv - 1.0)
-            out[e, i, 1] = _clip(2.0 * y[e, i] * inv - 1.0)
+            out[e, i, 0] = _clip(x[e, i] * inv - 0.5)
+            out[e, i, 1] = _clip(y[e, i] * inv - 0.5)
             out[e, i, 2] = _clip(vx[e, i])
             out[e, i, 3] = _clip(vy[e, i])
         for j in range(n_dogs):
             r = n + j
-            out[e, r, 0] = _clip(2.0 * bx[e, j] * inv - 1.0)
-            out[e, r, 1] = _clip(2.0 * by[e, j] * inv - 1.0)
+            out[e, r, 0] = _clip(bx[e, j] * inv - 0.5)
+            out[e, r, 1] = _clip(by[e, j] * inv - 0.5)
             out[e, r, 2] = _clip((bx[e, j] - pbx[e, j]) / s_beta)
             out[e, r, 3] = _clip((by[e, j] - pby[e, j]) / s_beta)
         r = n + n_dogs
-        out[e, r, 0] = _clip(2.0 * gx * inv - 1.0)
-        out[e, r, 1] = _clip(2.0 * gy * inv - 1.0)
+        out[e, r, 0] = _clip(gx * inv - 0.5)
+        out[e, r, 1] = _clip(gy * inv - 0.5)
         out[e, r, 2] = _clip(gr * inv)
         out[e, r, 3] = 0.0
 
@@ -172,24 +173,25 @@ def grid(x, y, bx, by, ox, oy, size, gx, gy, gr, out):
 
 
 @njit(parallel=True)
-def goal_distance(x, y, gx, gy, gr, out):
-    """Each environment's mean distance of the sheep to the goal's edge (0 inside), into out (B,) float64."""
+def goal_distance(x, y, gx, gy, gr, cap, out):
+    """Each environment's mean distance of the sheep to the goal's edge (0 inside; each at most ``cap``), into
+    out (B,) float64."""
     b, n = x.shape
     for e in nb.prange(b):
         total = 0.0
         for i in range(n):
             d = math.sqrt((x[e, i] - gx) ** 2 + (y[e, i] - gy) ** 2) - gr
-            total += max(d, 0.0)
+            total += min(max(d, 0.0), cap)
         out[e] = total / n
 
 
 @njit(parallel=True)
-def sheep_goal_distances(x, y, gx, gy, gr, out):
-    """Each sheep's distance to the goal's edge (0 inside), into out (B, N) float64."""
+def sheep_goal_distances(x, y, gx, gy, gr, cap, out):
+    """Each sheep's distance to the goal's edge (0 inside; at most ``cap``), into out (B, N) float64."""
     b, n = x.shape
     for e in nb.prange(b):
         for i in range(n):
-            out[e, i] = max(math.sqrt((x[e, i] - gx) ** 2 + (y[e, i] - gy) ** 2) - gr, 0.0)
+            out[e, i] = min(max(math.sqrt((x[e, i] - gx) ** 2 + (y[e, i] - gy) ** 2) - gr, 0.0), cap)
 
 
 @njit(parallel=True)

@@ -33,6 +33,7 @@ from shepherding.simulate import DTYPES, initial_state
 ACTIONS = {"velocity": ACTION_VELOCITY, "target": ACTION_TARGET}
 MAX_ENVS = 1 << 20  # a hard limit: beyond it the state arrays alone pass gigabytes at N = 100
 MAX_REPEAT = 10_000
+SMALL_BATCH = 64  # below this many environments a core runs on one thread by default
 
 
 def check_seed(name: str, seed: Any) -> int:
@@ -51,8 +52,8 @@ class HerdingCore:
         action: ``"velocity"`` (an action is a vector in the unit disc, times S_beta) or ``"target"`` (a point
             of the field, normalised to [-1, 1], that the dog walks to at S_beta); docs/environments.md#actions.
         dtype: the kernel's float type, ``"float64"`` (default) or ``"float32"``.
-        threads: Numba threads for this core's calls (default: all cores, or 1 for a single environment, where
-            starting the thread pool for every step costs more than it saves).
+        threads: Numba threads for this core's calls (default: all cores; 1 below 64 environments, where
+            waking the thread pool for every step costs more than it saves, and far more on a busy machine).
         allow_large: lift the work limits on N, M, obstacles and the step cap (shepherding.limits).
 
     Every environment must be :meth:`reset` (with its seed) before it is stepped. An environment that ended
@@ -76,7 +77,7 @@ class HerdingCore:
         check_choice("action", action, tuple(ACTIONS))
         check_choice("dtype", dtype, tuple(DTYPES))
         self.threads = None if threads is None else check_integer("threads", threads, 1, MAX_THREADS)
-        if self.threads is None and self.num_envs == 1:
+        if self.threads is None and self.num_envs < SMALL_BATCH:
             self.threads = 1
         if not allow_large:
             check_scenario(scenario)
@@ -223,7 +224,8 @@ class HerdingCore:
         ``repeat`` steps (fewer where an episode ends), holding the actions.
 
         Args:
-            actions: (B, M, 2) actions of the core's kind, or None: the scenario's strategy moves every dog.
+            actions: (B, M, 2) actions of the core's kind (docs/environments.md#actions), or None: the scenario's
+                strategy moves every dog.
             control: (B, M) bool, which dogs follow ``actions`` (the others follow the strategy); default all.
             repeat: steps per call (action repeat), at least 1.
             active: (B,) bool, the environments to step (default: all that have not ended).
@@ -307,7 +309,7 @@ class HerdingCore:
 
     def _update_goal_distance(self) -> None:
         gx, gy = self.goal
-        goal_distance(self.x, self.y, gx, gy, self.goal_radius, self.goal_distance)
+        goal_distance(self.x, self.y, gx, gy, self.goal_radius, np.inf, self.goal_distance)
 
     # --- the strategy as an expert ----------------------------------------------------------------------
 
@@ -332,7 +334,7 @@ class HerdingCore:
         when pushed or put back on its circular path); a target action is the position it moves to."""
         nxt = self.expert_positions()
         if self.kind == ACTION_TARGET:
-            return np.clip(2.0 * nxt / self.size - 1.0, -1.0, 1.0).astype(np.float32)
+            return np.clip(nxt / self.size - 0.5, -1.0, 1.0).astype(np.float32)
         v = (nxt - self.dogs) / self.dog_speed
         norm = np.linalg.norm(v, axis=-1, keepdims=True)
         return (v / np.maximum(norm, 1.0)).astype(np.float32)

@@ -231,7 +231,7 @@ class HerdingParallelEnv(RecordsEpisode, ParallelEnv):
         """The global state (class docstring), float32 in [-1, 1], for centralised critics."""
         c = self.core
         pos = self._positions.compute(c, self._pos)[0].reshape(-1)
-        obstacles = np.clip(2.0 * c.obstacles[0].reshape(-1) / c.size - 1.0, -1.0, 1.0)
+        obstacles = np.clip(c.obstacles[0].reshape(-1) / c.size - 0.5, -1.0, 1.0)
         progress = [float(c.fraction_in_goal[0]), min(1.0, float(c.steps[0]) / max(1, c.max_steps))]
         return np.concatenate([pos, obstacles, progress]).astype(np.float32)
 

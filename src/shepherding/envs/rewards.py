@@ -4,8 +4,10 @@ The default rewards the sheep's progress towards the goal, with a bonus on succe
 
     r = progress * (D_before - D_after) / S_pi + success_bonus * [succeeded in this step] - step_cost * steps
 
-where D is the mean over the sheep of the distance to the goal's edge (0 inside the goal) and ``steps`` the
-kernel steps the call took (the action repeat). Per dog (``per_dog``), each sheep's progress is credited to the
+where D is the mean over the sheep of the distance to the goal's edge (0 inside the goal, and at most
+``distance_cap`` times the field's side L: a sheep that wanders off costs at most that much, so a lost sheep
+does not drown the rest of the episode's signal) and ``steps`` the kernel steps the call took (the action
+repeat). Per dog (``per_dog``), each sheep's progress is credited to the
 dog nearest it at the start of the step, and each dog gets the bonus and the cost: the dogs' rewards add up to
 the team reward plus (M - 1) times the bonus and the cost.
 
@@ -20,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from shepherding.engine.observe import nearest_dog, sheep_goal_distances
+from shepherding.engine.observe import goal_distance, nearest_dog, sheep_goal_distances
 from shepherding.envs.core import HerdingCore
 from shepherding.params import Validated, param
 
@@ -62,6 +64,7 @@ class RewardParams(Validated):
     progress: float = param(1.0, doc="per S_pi of the sheep's mean progress towards the goal's edge")
     success_bonus: float = param(10.0, doc="once, in the step the last sheep enters the goal")
     step_cost: float = param(0.01, doc="per kernel step")
+    distance_cap: float = param(1.0, lo_open=True, doc="a sheep's distance to the goal counts at most this times L")
     per_dog: bool = False
 
 
@@ -74,19 +77,28 @@ class DefaultReward:
         self.params = params if params is not None else RewardParams(**weights)
 
     def __call__(self, t: Transition) -> np.ndarray:
+        with t.core.using_threads():
+            return self._reward(t)
+
+    def _reward(self, t: Transition) -> np.ndarray:
         p = self.params
+        core = t.core
+        gx, gy = core.goal
+        cap = p.distance_cap * core.size
         moved = t.steps_taken > 0
         bonus = p.success_bonus * t.succeeded - p.step_cost * t.steps_taken
         if not p.per_dog:
-            progress = (t.prev_goal_distance - t.goal_distance) / t.core.sheep_speed
+            before = np.empty(core.num_envs)
+            after = np.empty(core.num_envs)
+            goal_distance(t.prev_x, t.prev_y, gx, gy, core.goal_radius, cap, before)
+            goal_distance(core.x, core.y, gx, gy, core.goal_radius, cap, after)
+            progress = (before - after) / core.sheep_speed
             return np.where(moved, p.progress * progress + bonus, 0.0)
-        core = t.core
-        gx, gy = core.goal
         before = np.empty(t.prev_x.shape)
         after = np.empty(t.prev_x.shape)
         owner = np.empty(t.prev_x.shape, dtype=np.int64)
-        sheep_goal_distances(t.prev_x, t.prev_y, gx, gy, core.goal_radius, before)
-        sheep_goal_distances(core.x, core.y, gx, gy, core.goal_radius, after)
+        sheep_goal_distances(t.prev_x, t.prev_y, gx, gy, core.goal_radius, cap, before)
+        sheep_goal_distances(core.x, core.y, gx, gy, core.goal_radius, cap, after)
         nearest_dog(t.prev_x, t.prev_y, t.prev_bx, t.prev_by, owner)
         b, m = core.num_envs, core.n_dogs
         gain = (before - after) / (core.sheep_speed * core.n_sheep)
