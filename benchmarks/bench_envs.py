@@ -58,14 +58,15 @@ def sync_rate(args: argparse.Namespace) -> list[float]:
 
 
 def closed_loop_rate(args: argparse.Namespace) -> list[float]:
+    """The kernel's own time (``Results.wall_time``: the episode loop, not the initial states, which the other two
+    sides do not time either: they are reset once before the timed rounds)."""
     sc = Scenario(n_sheep=args.sheep, max_steps=args.steps)
     seeds = range(args.envs)
     rates = []
     for r in range(args.repeats + 1):
-        start = time.perf_counter()
         res = simulate(sc, seeds)
         if r:
-            rates.append(int(res.steps.sum()) / (time.perf_counter() - start))
+            rates.append(int(res.steps.sum()) / float(res.wall_time.sum()))
     return rates
 
 
