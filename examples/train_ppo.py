@@ -6,8 +6,11 @@
 
 The task is the paper's P1 condition with 10 sheep and speed ratio 1.5 (S_beta / S_pi). PPO steps the native
 vector environment (``HerdingVectorEnv``: all environments in one kernel call) through
-:class:`shepherding.envs.sb3.SB3VecEnv`; the observation is the default ``features`` (24 numbers), the action
-the dog's velocity (default), held for ``--action-repeat`` kernel steps. Training episodes are cut at
+:class:`shepherding.envs.sb3.SB3VecEnv`; the observation is ``features`` with ``--k-nearest`` 10 (with 10
+sheep the dog sees every one, relative to itself: 34 numbers; ``--frame-stack`` stacks the last few), the
+action the dog's velocity (default), held for ``--action-repeat`` kernel steps. The reward is the library's
+default with each sheep's distance to the goal counted at most ``--distance-cap`` times L (0.6: 30), so a
+sheep that has walked off stops costing reward and a lost episode's return stays bounded. Training episodes are cut at
 ``--train-max-steps`` kernel steps and start from run seeds that the environments' own generators draw (seeded
 from 10,000 on); the evaluation runs seeds 0..99 with the standard cap of 2,000 steps and the same action
 repeat, for the trained policy (deterministic) and for the El-Fiqi dog (in the kernel, exactly as
@@ -42,51 +45,50 @@ TASK = {"n_sheep": 10, "speed_ratio": 1.5, "pattern": "P1", "n_dogs": 1}
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawTextHelpFormatter)
-    p.add_argument("--timesteps", type=int, default=None, help="PPO timesteps (decisions); default 3,000,000")
-    p.add_argument("--envs", type=int, default=None, help="environments stepped together (default 16)")
+    p.add_argument("--timesteps", type=int, default=None, help="PPO timesteps (decisions); default 5,000,000")
+    p.add_argument("--envs", type=int, default=None, help="environments stepped together (default 32)")
     p.add_argument("--out", type=Path, default=ROOT / "examples" / "out" / "ppo", help="output folder")
     p.add_argument("--seed", type=int, default=0, help="seed of PPO's torch/numpy draws and of the training runs")
     p.add_argument("--quick", action="store_true", help="smoke test: a few hundred timesteps, small batches")
     p.add_argument("--publish", action="store_true", help="copy the curve and results.json into docs/")
     p.add_argument("--time-limit", type=float, default=22.0, help="stop training after this many minutes (default 22)")
-    p.add_argument("--action-repeat", type=int, default=4, help="kernel steps per decision (default 4)")
+    p.add_argument("--action-repeat", type=int, default=8, help="kernel steps per decision (default 8)")
     p.add_argument(
         "--action", choices=("velocity", "target"), default="velocity", help="action kind (default velocity)"
     )
-    p.add_argument(
-        "--reward",
-        choices=("default", "bounded"),
-        default="bounded",
-        help="default: the library's reward; bounded (default): its progress with each sheep's distance capped",
-    )
     p.add_argument("--success-bonus", type=float, default=10.0, help="reward on success (default 10, the library's)")
-    p.add_argument("--distance-cap", type=float, default=30.0, help="bounded reward: the cap on a sheep's distance")
+    p.add_argument(
+        "--distance-cap", type=float, default=0.6, help="reward: a sheep's distance counts at most this times L (0.6)"
+    )
+    p.add_argument("--frame-stack", type=int, default=1, help="observations stacked per decision (default 1)")
+    p.add_argument("--k-nearest", type=int, default=10, help="features: nearest sheep the dog sees (default 10: all)")
     p.add_argument("--train-max-steps", type=int, default=1000, help="kernel-step cap of training episodes")
-    p.add_argument("--n-steps", type=int, default=None, help="PPO rollout length per environment (default 256)")
+    p.add_argument("--n-steps", type=int, default=None, help="PPO rollout length per environment (default 128)")
     p.add_argument("--batch-size", type=int, default=None, help="PPO minibatch (default 512)")
     p.add_argument("--n-epochs", type=int, default=None, help="PPO epochs per rollout (default 5)")
     p.add_argument("--lr", type=float, default=3e-4, help="learning rate (default 3e-4)")
-    p.add_argument("--gamma", type=float, default=0.99, help="discount per decision (default 0.99)")
+    p.add_argument("--gamma", type=float, default=0.995, help="discount per decision (default 0.995)")
     p.add_argument("--ent-coef", type=float, default=0.0, help="entropy coefficient (default 0)")
     p.add_argument("--normalize", action="store_true", help="VecNormalize observations and rewards")
     p.add_argument("--net", type=str, default="64,64", help="hidden layers of actor and critic (default 64,64)")
     p.add_argument("--torch-threads", type=int, default=1, help="torch.set_num_threads (default 1)")
+    p.add_argument("--numba-threads", type=int, default=1, help="the environment's Numba threads (default 1)")
     p.add_argument(
         "--eval-every",
         type=int,
         default=None,
-        help="evaluate on seeds 0..99 every N timesteps (default 500,000; 0: never)",
+        help="evaluate on seeds 0..99 every N timesteps (default 250,000; 0: never)",
     )
     args = p.parse_args(argv)
     quick = args.quick
     if args.timesteps is None:
-        args.timesteps = 512 if quick else 3_000_000
+        args.timesteps = 512 if quick else 5_000_000
     if args.eval_every is None:
-        args.eval_every = 0 if quick else 500_000
+        args.eval_every = 0 if quick else 250_000
     if args.envs is None:
-        args.envs = 4 if quick else 16
+        args.envs = 4 if quick else 32
     if args.n_steps is None:
-        args.n_steps = 64 if quick else 256
+        args.n_steps = 64 if quick else 128
     if args.batch_size is None:
         args.batch_size = 64 if quick else 512
     if args.n_epochs is None:
@@ -113,30 +115,11 @@ def versions() -> dict[str, str]:
     }
 
 
-class BoundedProgress:
-    """The default reward with each sheep's distance to the goal's edge counted at most ``cap``: a sheep that has
-    run off (the field has no walls, and a lone sheep keeps walking) stops costing reward once it is ``cap`` away,
-    so a lost episode's return stays bounded."""
-
-    def __init__(self, cap: float, success_bonus: float = 10.0, step_cost: float = 0.01) -> None:
-        self.cap, self.success_bonus, self.step_cost = cap, success_bonus, step_cost
-
-    def __call__(self, t: Any) -> np.ndarray:
-        core = t.core
-        gx, gy = core.goal
-
-        def mean_distance(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-            return np.clip(np.hypot(x - gx, y - gy) - core.goal_radius, 0.0, self.cap).mean(axis=1)
-
-        progress = (mean_distance(t.prev_x, t.prev_y) - mean_distance(core.x, core.y)) / core.sheep_speed
-        r = progress + self.success_bonus * t.succeeded - self.step_cost * t.steps_taken
-        return np.where(t.steps_taken > 0, r, 0.0)
-
-
-def reward_of(args: argparse.Namespace) -> Any:
-    if args.reward == "bounded":
-        return BoundedProgress(args.distance_cap, success_bonus=args.success_bonus)
-    return None if args.success_bonus == 10.0 else {"success_bonus": args.success_bonus}
+def reward_of(args: argparse.Namespace) -> dict[str, float]:
+    """The library's default reward (progress of the sheep's mean distance to the goal, bonus on success, cost
+    per step) with each sheep's distance capped at ``distance_cap * L``: a sheep that has run off stops costing
+    reward, so a lost episode's return stays bounded."""
+    return {"distance_cap": args.distance_cap, "success_bonus": args.success_bonus}
 
 
 def make_env(args: argparse.Namespace) -> Any:
@@ -154,11 +137,16 @@ def make_env(args: argparse.Namespace) -> Any:
         action_repeat=args.action_repeat,
         reward=reward_of(args),
         max_steps=args.train_max_steps,
-        threads=1,
+        k_nearest=args.k_nearest,
+        threads=args.numba_threads,
         **TASK,
     )
     env = SB3VecEnv(venv)
     env.seed(TRAIN_SEED_BASE + 1000 * args.seed)  # environment i starts from run seed 10,000 + 1,000 * seed + i
+    if args.frame_stack > 1:  # the sheep's headings (they keep walking) show only across observations
+        from stable_baselines3.common.vec_env import VecFrameStack
+
+        env = VecFrameStack(env, args.frame_stack)
     return env
 
 
@@ -176,19 +164,43 @@ def summarise(df: Any) -> dict[str, Any]:
     }
 
 
-def as_policy(model: Any) -> Any:
-    """The trained model as ``evaluate`` takes it: with VecNormalize, a callable that normalises observations."""
+class Stacked:
+    """A policy on stacked observations as ``evaluate`` takes it (a callable on batches): keeps the last
+    ``n_stack - 1`` observations of every environment, oldest first, zeros before the first, as VecFrameStack
+    does (``evaluate`` hands over the whole batch at every step, so no episode restarts within one call)."""
+
+    def __init__(self, predict: Any, n_stack: int) -> None:
+        self._predict, self.n_stack, self.frames = predict, n_stack, None
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        if self.frames is None or self.frames[0].shape != obs.shape:
+            self.frames = [np.zeros_like(obs) for _ in range(self.n_stack)]
+        self.frames = [*self.frames[1:], obs]
+        return self._predict(np.concatenate(self.frames, axis=-1))
+
+
+def as_policy(model: Any, n_stack: int = 1) -> Any:
+    """The trained model as ``evaluate`` takes it: a callable on batches of observations that stacks the last
+    ``n_stack`` and, with VecNormalize, normalises them."""
     norm = model.get_vec_normalize_env()
-    if norm is None:
-        return model
-    return lambda obs: model.predict(norm.normalize_obs(obs), deterministic=True)[0]
+
+    def predict(obs: np.ndarray) -> np.ndarray:
+        return model.predict(norm.normalize_obs(obs) if norm is not None else obs, deterministic=True)[0]
+
+    return Stacked(predict, n_stack)
 
 
 def evaluate_policy(policy: Any, args: argparse.Namespace) -> Any:
     from shepherding.envs.policy import evaluate
 
     return evaluate(
-        policy, seeds=EVAL_SEEDS, action=args.action, action_repeat=args.action_repeat, max_steps=EVAL_MAX_STEPS, **TASK
+        policy,
+        seeds=EVAL_SEEDS,
+        k_nearest=args.k_nearest,
+        action=args.action,
+        action_repeat=args.action_repeat,
+        max_steps=EVAL_MAX_STEPS,
+        **TASK,
     )
 
 
@@ -247,7 +259,7 @@ def make_callback(args: argparse.Namespace, started: float, history: list[dict[s
             )
             if self.next_eval is not None and t >= self.next_eval:
                 self.next_eval += args.eval_every
-                summary = summarise(evaluate_policy(as_policy(self.model), args))
+                summary = summarise(evaluate_policy(as_policy(self.model, args.frame_stack), args))
                 evals.append({"timesteps": t, "elapsed_s": time.perf_counter() - started, **summary})
                 print(f"  evaluation on seeds 0..99: success {summary['success_rate']:.2f}", flush=True)
 
@@ -313,7 +325,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
 
     # one Numba thread: the environment's kernels are small per call, and on shared cores Numba's thread pool
     # costs far more than it saves (tens of milliseconds per call)
-    numba.set_num_threads(1)
+    numba.set_num_threads(args.numba_threads)
     torch.set_num_threads(args.torch_threads)
     set_random_seed(args.seed)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -353,7 +365,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         model.get_vec_normalize_env().save(str(args.out / "vecnormalize.pkl"))
 
     t0 = time.perf_counter()
-    trained_df = evaluate_policy(as_policy(model), args)
+    trained_df = evaluate_policy(as_policy(model, args.frame_stack), args)
     expert_df = evaluate_policy("expert", args)
     eval_s = time.perf_counter() - t0
     trained, expert = summarise(trained_df), summarise(expert_df)
@@ -394,14 +406,15 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             "action": args.action,
             "action_repeat": args.action_repeat,
             "observation": "features",
-            "k_nearest": 5,
+            "k_nearest": args.k_nearest,
+            "frame_stack": args.frame_stack,
             "train_max_steps": args.train_max_steps,
-            "reward": args.reward,
-            "reward_distance_cap": args.distance_cap if args.reward == "bounded" else None,
+            "reward": "library default with options",
+            "reward_distance_cap": args.distance_cap,
             "reward_success_bonus": args.success_bonus,
             "reward_step_cost": 0.01,
             "torch_threads": args.torch_threads,
-            "numba_threads": 1,
+            "numba_threads": args.numba_threads,
         },
         "evaluations_during_training": evals,
         "command": shlex.join([Path(sys.executable).name, *sys.argv]) if argv is None else shlex.join(argv),
