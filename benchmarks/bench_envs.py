@@ -4,9 +4,10 @@ and against the closed-loop kernel (``simulate``), all measured in this one run.
     python benchmarks/bench_envs.py [--envs 1024] [--sheep 100] [--steps 40] [--repeats 3] [--threads 2]
 
 Random velocity actions (one dog), ``features`` observations, the default reward, next-step autoreset. Each
-figure is env-steps per second, the median of ``--repeats`` timed rounds after one warm-up round. The closed
-loop runs the same number of environments with the El-Fiqi dog for ``--steps`` steps each (``simulate`` with
-that step cap), so every side does the same number of kernel steps of the same flock size.
+figure is env-steps per second, the median of ``--repeats`` timed rounds of ``--steps`` vector steps, after one
+warm-up round. A step's cost changes as an episode goes on (the flock gathers or scatters), so the closed loop
+covers the same window: the same number of environments from the same start states, with the El-Fiqi dog, for
+as many steps as the other side's rounds together (``simulate`` with that step cap; its kernel time).
 
 Targets (docs/environments.md#performance): native >= 20x SyncVectorEnv, native >= 50% of the closed loop.
 """
@@ -60,7 +61,7 @@ def sync_rate(args: argparse.Namespace) -> list[float]:
 def closed_loop_rate(args: argparse.Namespace) -> list[float]:
     """The kernel's own time (``Results.wall_time``: the episode loop, not the initial states, which the other two
     sides do not time either: they are reset once before the timed rounds)."""
-    sc = Scenario(n_sheep=args.sheep, max_steps=args.steps)
+    sc = Scenario(n_sheep=args.sheep, max_steps=args.steps * (args.repeats + 1))
     seeds = range(args.envs)
     rates = []
     for r in range(args.repeats + 1):
