@@ -118,7 +118,6 @@ class HerdingCore:
         self.goal_distance = np.zeros(b)  # mean distance of the sheep to the goal's edge, now ...
         self.prev_goal_distance = np.zeros(b)  # ... and before the last step
         self._chunk = max(1, b // (8 * numba.config.NUMBA_NUM_THREADS))
-        self._actions = np.zeros((b, m, 2), dtype=f)
         self._all_external = np.ones((b, m), dtype=np.bool_)
         self._no_external = np.zeros((b, 0), dtype=np.bool_)
         self._no_actions = np.zeros((b, 0, 2), dtype=f)
@@ -210,7 +209,7 @@ class HerdingCore:
         try:
             a = np.asarray(actions, dtype=np.float64)
         except (TypeError, ValueError):
-            raise ValueError(f"{name} must be an array of numbers of shape {self._actions.shape}") from None
+            raise ValueError(f"{name} must be an array of numbers of shape {(self.num_envs, self.n_dogs, 2)}") from None
         want = (self.num_envs, self.n_dogs, 2)
         if a.shape != want:
             raise ValueError(f"{name} has shape {a.shape}; expected {want} (environments, dogs, 2)")

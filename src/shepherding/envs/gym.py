@@ -129,6 +129,10 @@ class _Batch:
         c = self.core
         return {"steps": c.steps.copy(), "success": c.success.copy(), "fraction_in_goal": c.fraction_in_goal}
 
+    def info(self, e: int = 0) -> dict[str, Any]:
+        """Environment ``e``'s run metrics as Python numbers (a single env's ``info``)."""
+        return {k: v[e].item() for k, v in self.infos().items()}
+
 
 class RecordsEpisode:
     """Recording and drawing of a one-environment core (``self.core``, ``self.scenario``, ``self.render_mode``):
@@ -233,9 +237,7 @@ class HerdingEnv(RecordsEpisode, gym.Env):
         return (o[0] if self._b.squeeze and self._b.observation.per_dog else o).copy()
 
     def _info(self) -> dict[str, Any]:
-        c = self.core
-        return {"steps": int(c.steps[0]), "success": bool(c.success[0]), "fraction_in_goal": float(c.in_goal[0])
-                / c.n_sheep}  # fmt: skip
+        return self._b.info()
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         """Start an episode: from run seed ``seed`` (the run ``simulate(scenario, seed)`` makes), or, with no

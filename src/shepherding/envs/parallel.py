@@ -155,9 +155,7 @@ class HerdingParallelEnv(RecordsEpisode, ParallelEnv):
         return {a: o.copy() for a in agents}
 
     def _infos(self, agents: list[str]) -> dict[str, dict[str, Any]]:
-        c = self.core
-        info = {"steps": int(c.steps[0]), "success": bool(c.success[0]), "fraction_in_goal": float(c.in_goal[0])
-                / c.n_sheep}  # fmt: skip
+        info = self._b.info()
         return {a: dict(info) for a in agents}
 
     def reset(
