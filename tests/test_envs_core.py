@@ -346,3 +346,52 @@ def test_default_reward_is_progress_plus_bonus_minus_step_cost():
 def test_reward_params_are_validated():
     with pytest.raises(ValueError, match="step_cost"):
         RewardParams(step_cost=-1.0)
+
+
+def test_set_scenario_and_set_obstacles_keep_the_state_and_reproduce_simulate_when_unchanged():
+    """Setting the very scenario and obstacles again between steps changes nothing: still simulate, bit for bit."""
+    sc = Scenario(n_sheep=25, n_dogs=2, density=0.02, dog_start="box", max_steps=300)
+    ref = simulate(sc, [3, 4])
+    core = HerdingCore(sc, 2)
+    core.reset([3, 4])
+    while not core.ended.all():
+        core.set_scenario(sc.replace(speed_ratio=sc.speed_ratio))
+        core.set_obstacles(core.obstacles)
+        core.step()
+    np.testing.assert_array_equal(core.steps, ref.steps)
+    np.testing.assert_array_equal(core.success, ref.success)
+
+
+def test_set_scenario_applies_from_the_next_step_and_refuses_a_new_shape():
+    sc = Scenario(n_sheep=20, max_steps=500)
+    core = HerdingCore(sc, 1)
+    core.reset(0)
+    core.step(repeat=5)
+    before = core.sheep.copy()
+    core.set_scenario(sc.replace(**{"speed_ratio": 4.0, "arena.goal_x": 5.0, "arena.goal_y": 5.0}))
+    np.testing.assert_array_equal(core.sheep, before)  # the state is kept
+    assert core.dog_speed == 4.0 and core.goal == (5.0, 5.0) and core.steps[0] == 5
+    assert core.goal_distance[0] == pytest.approx(
+        np.maximum(np.hypot(before[0, :, 0] - 5, before[0, :, 1] - 5) - 10, 0).mean()
+    )
+    core.set_scenario(sc.replace(max_steps=3))  # a cap below the present step ends the episode, truncated
+    assert core.truncated[0] and core.step()[0] == 0
+    for change in ({"n_sheep": 21}, {"n_dogs": 2}, {"model": "strombom"}, {"strategy": "strombom"}):
+        with pytest.raises(ValueError, match="make a new HerdingCore"):
+            core.set_scenario(sc.replace(**change))
+
+
+def test_set_obstacles_changes_the_count_and_reset_restores_the_scenario_s():
+    sc = Scenario(n_sheep=20, density=0.01)
+    core = HerdingCore(sc, 2)
+    core.reset([0, 1])
+    core.set_obstacles([[20.0, 20.0]])
+    assert core.n_obstacles == 1 and core.obstacles.shape == (2, 1, 2)
+    core.step()
+    with pytest.raises(ValueError, match="reset every environment at once"):
+        core.reset([5], mask=np.array([True, False]))
+    core.reset([0, 1])
+    assert core.n_obstacles == sc.n_obstacles == 25
+    for bad, match in (([[1.0, 2.0, 3.0]], "expected"), ([[np.nan, 1.0]], "not finite"), ([[1e7, 0.0]], "within")):
+        with pytest.raises(ValueError, match=match):
+            core.set_obstacles(bad)

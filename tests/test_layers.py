@@ -31,6 +31,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("analysis",),
     ("report", "viz.palette", "viz.frames", "viz.replay", "viz.video", "viz"),
     ("envs",),  # the stepping core and the RL environments
+    ("serve",),  # the live simulator on the stepping core
     ("reproduce",),
     ("options",),  # the CLI's shared scenario options
     ("viz.cli",),

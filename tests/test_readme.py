@@ -31,6 +31,9 @@ NOT_EXECUTED = {
     "shepherding sweep exp2 --scale paper --out results/exp2 --dask tcp://10.1.2.3:8786": "needs a Dask cluster",
     "shepherding sweep examples/exp2-p1-10seeds.toml --out study/exp2": "about 15 minutes",
     "shepherding report study": "needs the 15-minute study above",
+    "shepherding serve": "serves until Ctrl-C (tests/test_serve.py starts it)",
+    "shepherding serve --dogs 3 --density 0.03 --dog-start box --seed 4 --port 9000 --no-browser": "serves until "
+    "Ctrl-C (tests/test_serve.py starts it)",
 }
 # Non-shepherding commands: the environment under test was installed by them, or they are the tests themselves.
 TOOLING = (

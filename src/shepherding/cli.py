@@ -460,6 +460,32 @@ def strategies() -> None:
         print(f"  {name:<18} {text}")
 
 
+@app.command()
+@scenario_options
+@click.option("--seed", type=click.IntRange(0, MAX_SEED), default=0, show_default=True, help="Each new tab's seed.")
+@click.option("--host", default="127.0.0.1", show_default=True,
+              help="Address to listen on. The default serves this machine only; 0.0.0.0 lets other machines in "
+                   "(the server has no authentication).")  # fmt: skip
+@click.option("--port", type=click.IntRange(0, 65535), default=8765, show_default=True,
+              help="TCP port (0: any free one).")  # fmt: skip
+@click.option("--no-browser", is_flag=True, help="Do not open the page in a browser.")
+def serve(seed, host, port, no_browser, **scenario_kw) -> None:
+    """The live simulator: a web page that runs the model on this machine while you change it (speed ratio,
+    weights, switches, obstacles, the goal), take over a dog, and plot the run as it goes (docs/serve.md).
+
+    The scenario options set each new tab's start; everything can be changed on the page.
+    """
+    try:
+        from shepherding.serve.server import serve as run_server
+    except ImportError as e:
+        raise click.ClickException(
+            f"the live simulator needs the web stack ({e.name} is missing): pip install 'shepherding[serve]' "
+            "(in a clone: pip install '.[serve]')"
+        ) from None
+    scenario = build_scenario(**scenario_kw)
+    run_server(scenario, seed, host=host, port=port, open_browser=not no_browser)
+
+
 app.add_command(animate)
 
 

@@ -25,7 +25,7 @@ from shepherding.engine.contract import StrategyError
 from shepherding.engine.observe import goal_distance
 from shepherding.engine.world import ACTION_TARGET, ACTION_VELOCITY, WI_DEVERY
 from shepherding.kernels import pack, prepare
-from shepherding.limits import MAX_SEED, MAX_THREADS, check_scenario, check_work
+from shepherding.limits import MAX_COORDINATE, MAX_SEED, MAX_THREADS, check_scenario, check_work
 from shepherding.params import check_choice, check_integer
 from shepherding.scenario import Scenario
 from shepherding.simulate import DTYPES, initial_state
@@ -89,15 +89,7 @@ class HerdingCore:
         self.module = prepare(scenario, dtype, entries=("advance_batch", "expert_batch"))
         b, n, m, k = self.num_envs, scenario.n_sheep, scenario.n_dogs, scenario.n_obstacles
         self.n_sheep, self.n_dogs, self.n_obstacles = n, m, k
-        rows = pack([scenario] * b, self.dtype)
-        rows.wint[:, WI_DEVERY] = 0  # no dispersion samples: the core has no buffer for them (own stream: no effect)
-        self.rows = rows
-        self.size = float(scenario.arena.size)
-        self.goal = (float(scenario.arena.goal[0]), float(scenario.arena.goal[1]))
-        self.goal_radius = float(scenario.arena.goal_radius)
-        self.dog_speed = float(scenario.dog_speed)
-        self.sheep_speed = float(scenario.sheep.speed)
-        self.max_steps = int(scenario.max_steps)
+        self._take_parameters(scenario)
         f = self.dtype
         self.x, self.y, self.vx, self.vy = (np.zeros((b, n), dtype=f) for _ in range(4))
         self.bx, self.by = np.zeros((b, m), dtype=f), np.zeros((b, m), dtype=f)
@@ -121,6 +113,68 @@ class HerdingCore:
         self._all_external = np.ones((b, m), dtype=np.bool_)
         self._no_external = np.zeros((b, 0), dtype=np.bool_)
         self._no_actions = np.zeros((b, 0, 2), dtype=f)
+
+    def _take_parameters(self, scenario: Scenario) -> None:
+        rows = pack([scenario] * self.num_envs, self.dtype)
+        rows.wint[:, WI_DEVERY] = 0  # no dispersion samples: the core has no buffer for them (own stream: no effect)
+        self.rows = rows
+        self.scenario = scenario
+        self.size = float(scenario.arena.size)
+        self.goal = (float(scenario.arena.goal[0]), float(scenario.arena.goal[1]))
+        self.goal_radius = float(scenario.arena.goal_radius)
+        self.dog_speed = float(scenario.dog_speed)
+        self.sheep_speed = float(scenario.sheep.speed)
+        self.max_steps = int(scenario.max_steps)
+
+    # --- changing the world between steps ---------------------------------------------------------------
+
+    def set_scenario(self, scenario: Scenario) -> None:
+        """Take ``scenario``'s parameters from the next step on, keeping every environment's state: speeds,
+        weights, ranges, switches, the goal, the step cap, a strategy's parameters.
+
+        The new scenario must keep the state's shape and the compiled kernel: the same model (flock),
+        strategy, N and M (ValueError otherwise; build a new core for those). Its start fields (pattern,
+        density, dog start) take effect at the next :meth:`reset`. A new step cap applies at once: an episode
+        already past it ends (truncated) and is not stepped again. The goal distances are measured anew.
+        """
+        if not isinstance(scenario, Scenario):
+            raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+        old = self.scenario
+        for name in ("model", "strategy", "n_sheep", "n_dogs"):
+            if getattr(scenario, name) != getattr(old, name):
+                raise ValueError(
+                    f"{name}: {getattr(old, name)!r} -> {getattr(scenario, name)!r} changes the state's shape or the "
+                    "kernel; make a new HerdingCore"
+                )
+        if scenario.dog_strategy.ref != old.dog_strategy.ref:
+            raise ValueError("the strategy's code changed; make a new HerdingCore")
+        self._take_parameters(scenario)
+        gx, gy = self.goal
+        live = self.seeds >= 0
+        inside = (self.x - gx) ** 2 + (self.y - gy) ** 2 <= self.goal_radius**2
+        self.in_goal[live] = inside[live].sum(axis=1)
+        with self.using_threads():
+            self._update_goal_distance()
+
+    def set_obstacles(self, obstacles: Any) -> None:
+        """Replace the obstacles from the next step on: ``obstacles`` (K, 2) for every environment, or (B, K, 2)
+        one set each (K may be 0 and may differ from the scenario's count; the next :meth:`reset` of every
+        environment draws the scenario's again)."""
+        try:
+            o = np.asarray(obstacles, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError("obstacles must be an array of numbers of shape (K, 2) or (B, K, 2)") from None
+        if o.ndim == 2 and o.shape[1] == 2:
+            o = np.broadcast_to(o, (self.num_envs, *o.shape))
+        if o.ndim != 3 or o.shape[0] != self.num_envs or o.shape[2] != 2:
+            raise ValueError(f"obstacles has shape {o.shape}; expected (K, 2) or ({self.num_envs}, K, 2)")
+        if not np.isfinite(o).all():
+            raise ValueError("obstacles holds a value that is not finite (NaN or infinite)")
+        if np.abs(o).max(initial=0.0) > MAX_COORDINATE:
+            raise ValueError(f"obstacles: coordinates must lie within +-{MAX_COORDINATE:g}")
+        self.ox = np.ascontiguousarray(o[..., 0], dtype=self.dtype)
+        self.oy = np.ascontiguousarray(o[..., 1], dtype=self.dtype)
+        self.n_obstacles = o.shape[1]
 
     # --- state, as (B, ., 2) arrays ---------------------------------------------------------------------
 
@@ -169,6 +223,16 @@ class HerdingCore:
         if len(seed_list) != len(idx):
             raise ValueError(f"seeds: {len(seed_list)} seeds for {len(idx)} environments to reset; give one each")
         seed_list = [check_seed("seeds", int(s) if isinstance(s, np.integer) else s) for s in seed_list]
+        k = self.scenario.n_obstacles
+        if self.ox.shape[1] != k:  # set_obstacles changed the count: every environment must start again
+            if len(idx) != self.num_envs:
+                raise ValueError(
+                    f"the obstacles were replaced ({self.ox.shape[1]} for the scenario's {k}): reset every "
+                    "environment at once, or set_obstacles() again after this reset"
+                )
+            self.ox = np.zeros((self.num_envs, k), dtype=self.dtype)
+            self.oy = np.zeros((self.num_envs, k), dtype=self.dtype)
+            self.n_obstacles = k
         gx, gy = self.goal
         r2 = self.goal_radius**2
         for e, seed in zip(idx, seed_list, strict=True):
