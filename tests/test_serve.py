@@ -369,3 +369,21 @@ def test_the_dispersion_index_in_the_frame_is_the_flock_s():
     q = np.empty(100)
     want = dispersion_index(s.core.x[0], s.core.y[0], 100, 3.0, state, q, q.copy())
     assert math.isfinite(want) and got == pytest.approx(want, rel=1e-6)
+
+
+def test_a_run_that_cannot_go_on_stops_with_a_message_and_reset_recovers(monkeypatch):
+    s = LiveSession(Scenario(n_sheep=10), seed=1)
+    s.handle({"type": "run"})
+
+    def broken(*args, **kwargs):
+        raise FloatingPointError("environment 0 (seed 1): positions turned non-finite at step 3")
+
+    monkeypatch.setattr(s.core, "step", broken)
+    with pytest.raises(InputError, match=r"the run stopped: .*non-finite.*; reset to start again"):
+        s.step(5)
+    assert not s.running
+    with pytest.raises(InputError, match="the run stopped"):
+        s.handle({"type": "step"})
+    monkeypatch.undo()
+    s.handle({"type": "reset"})
+    assert s.step(3) == 3

@@ -192,6 +192,25 @@ def test_keyboard_drives_the_taken_over_dog(browser_page, server):
     assert browser_page.errors == []
 
 
+def test_the_mouse_steers_the_taken_over_dog_to_the_pointer(browser_page, server):
+    url = server
+    page = open_live(browser_page, url)
+    send(page, {"type": "reset", "seed": "2"})
+    page.wait_for_function("live.frame.step === 0 && live.config.seed === '2'")
+    page.select_option("#dog", "0")
+    page.wait_for_function("live.config.controlled === 0 && live.frame.controlled === 0")
+    page.check("#toolSteer")
+    x, y = page.evaluate("live.fieldToClient(40, 30)")
+    page.mouse.move(x, y)
+    page.mouse.down()
+    send(page, {"type": "step", "count": 40})  # far more steps than the walk takes at S_beta
+    page.wait_for_function("live.frame.step === 40")
+    page.mouse.up()
+    dog = page.evaluate("Array.from(live.frame.dogs)")
+    assert math.dist(dog, (40, 30)) < 0.2  # it walked to the pointer and stopped there
+    assert browser_page.errors == []
+
+
 def test_malformed_messages_get_an_error_and_the_session_goes_on(browser_page, server):
     url = server
     page = open_live(browser_page, url)

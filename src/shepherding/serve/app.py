@@ -51,6 +51,7 @@ class Connection:
     busy: bool = False  # a slow message is being carried out in a worker thread
     dirty: bool = True  # something changed since the last frame
     frames_dropped: int = 0
+    carry: float = 0.0  # steps owed at the session's speed
     started: float = field(default_factory=time.perf_counter)
 
 
@@ -174,9 +175,33 @@ class LiveApp:
     def running_sessions(self) -> int:
         return sum(1 for c in self.connections.values() if c.session.running)
 
+    def _advance(self, conn: Connection, now: float, elapsed: float) -> int:
+        """Step a running session for one tick: ``elapsed`` seconds' worth at its speed, or as many steps as
+        fit in its share of the tick at "as fast as it goes"; returns the steps taken."""
+        s = conn.session
+        if not s.running or (s.ended and not s.autoreset):
+            conn.carry = 0.0
+            return 0
+        # each tick's stepping is bounded, and shared between the running sessions
+        deadline = now + 0.5 / s.fps / max(1, self.running_sessions())
+        taken = 0
+        if s.steps_per_second is None:
+            while s.running and time.perf_counter() < deadline and s.step(1):
+                taken += 1
+            return taken
+        conn.carry += elapsed * s.steps_per_second
+        due = int(conn.carry)
+        conn.carry -= due
+        while due > 0 and s.running and s.step(1):
+            due -= 1
+            taken += 1
+            if time.perf_counter() > deadline:
+                conn.carry = 0.0  # too slow for this speed: go as fast as it goes, owe nothing
+                break
+        return taken
+
     async def _run(self, ws: WebSocket, conn: Connection) -> None:
         s = conn.session
-        carry = 0.0
         last = time.perf_counter()
         last_frame = 0.0
         while True:
@@ -184,26 +209,10 @@ class LiveApp:
             if not conn.busy:
                 was_running = s.running
                 taken = 0
-                if s.running and not (s.ended and not s.autoreset):
-                    # each tick's stepping is bounded, and shared between the running sessions
-                    budget = 0.5 / s.fps / max(1, self.running_sessions())
-                    if s.steps_per_second is None:
-                        deadline = now + budget
-                        while s.running and time.perf_counter() < deadline and s.step(1):
-                            taken += 1
-                    else:
-                        carry += (now - last) * s.steps_per_second
-                        due = int(carry)
-                        carry -= due
-                        deadline = now + budget
-                        while due > 0 and s.running and s.step(1):
-                            due -= 1
-                            taken += 1
-                            if time.perf_counter() > deadline:
-                                carry = 0.0  # too slow for this speed: go as fast as it goes, owe nothing
-                                break
-                else:
-                    carry = 0.0
+                try:
+                    taken = self._advance(conn, now, now - last)
+                except InputError as e:  # the run stopped (a non-finite state, a plug-in's error): say so
+                    await ws.send_json({"type": "error", "message": str(e)})
                 if taken or s.running != was_running:
                     conn.dirty = True
                 if conn.dirty and now - last_frame >= 1.0 / s.fps:

@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from shepherding.engine.contract import StrategyError
 from shepherding.engine.dispersion import dispersion_index
 from shepherding.engine.rng import seed_states
 from shepherding.engine.world import MODE_EXTERNAL, role_name
@@ -177,6 +178,7 @@ class LiveSession:
         self._disp_state = disp.copy()
         self._disp_cache: tuple[int, float] = (-1, float("nan"))
         self.log = [(0, f"reset: seed {self.seed}")]
+        self.failure = ""
 
     def step(self, count: int = 1) -> int:
         """Advance up to ``count`` steps (fewer if the run ends); returns the steps taken."""
@@ -188,14 +190,22 @@ class LiveSession:
                     self.running = False
                     break
                 self.reset(self.seed + 1, keep_obstacles=False)
-            if self.controlled is None:
-                core.step()
-            else:
-                actions = np.zeros((1, core.n_dogs, 2))
-                actions[0, self.controlled] = self._drive_action()
-                control = np.zeros((1, core.n_dogs), dtype=bool)
-                control[0, self.controlled] = True
-                core.step(actions, control)
+            if self.failure:
+                self.running = False
+                raise InputError(self.failure)
+            try:
+                if self.controlled is None:
+                    core.step()
+                else:
+                    actions = np.zeros((1, core.n_dogs, 2))
+                    actions[0, self.controlled] = self._drive_action()
+                    control = np.zeros((1, core.n_dogs), dtype=bool)
+                    control[0, self.controlled] = True
+                    core.step(actions, control)
+            except (FloatingPointError, StrategyError) as e:  # the run cannot go on; the session can
+                self.running = False
+                self.failure = f"the run stopped: {e}; reset to start again"
+                raise InputError(self.failure) from None
             self.recorder.add()
             taken += 1
         if taken:
@@ -330,6 +340,8 @@ class LiveSession:
         return getattr(self, f"_on_{kind}")(msg) or []
 
     def _on_run(self, msg: dict[str, Any]) -> None:
+        if self.failure:
+            raise InputError(self.failure)
         if self.ended and not self.autoreset:
             raise InputError("the run has ended: reset to start again")
         self.running = True
