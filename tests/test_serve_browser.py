@@ -166,14 +166,18 @@ def test_dragging_the_goal_moves_it(browser_page, server):
     assert browser_page.errors == []
 
 
-def test_keyboard_drives_the_taken_over_dog(browser_page, server):
-    url = server
+def take_over_the_first_dog(browser_page, url, seed):
+    """A fresh page, reset to ``seed``, with dog 1 taken over through the page's select box."""
     page = open_live(browser_page, url)
-    send(page, {"type": "reset", "seed": "1"})
-    page.wait_for_function("live.frame.step === 0 && live.config.seed === '1'")
+    send(page, {"type": "reset", "seed": str(seed)})
+    page.wait_for_function(f"live.frame.step === 0 && live.config.seed === '{seed}'")
     page.select_option("#dog", "0")
-    page.wait_for_function("live.config.controlled === 0")
-    page.wait_for_function("live.frame.controlled === 0")
+    page.wait_for_function("live.config.controlled === 0 && live.frame.controlled === 0")
+    return page
+
+
+def test_keyboard_drives_the_taken_over_dog(browser_page, server):
+    page = take_over_the_first_dog(browser_page, server, 1)
     start = page.evaluate("Array.from(live.frame.dogs)")
     page.locator("#field").focus()
     page.keyboard.down("ArrowRight")
@@ -193,12 +197,7 @@ def test_keyboard_drives_the_taken_over_dog(browser_page, server):
 
 
 def test_the_mouse_steers_the_taken_over_dog_to_the_pointer(browser_page, server):
-    url = server
-    page = open_live(browser_page, url)
-    send(page, {"type": "reset", "seed": "2"})
-    page.wait_for_function("live.frame.step === 0 && live.config.seed === '2'")
-    page.select_option("#dog", "0")
-    page.wait_for_function("live.config.controlled === 0 && live.frame.controlled === 0")
+    page = take_over_the_first_dog(browser_page, server, 2)
     page.check("#toolSteer")
     x, y = page.evaluate("live.fieldToClient(40, 30)")
     page.mouse.move(x, y)
