@@ -215,12 +215,14 @@ class LiveApp:
                     await ws.send_json({"type": "error", "message": str(e)})
                 if taken or s.running != was_running:
                     conn.dirty = True
-                if conn.dirty and now - last_frame >= 1.0 / s.fps:
+                interval = 1.0 / s.fps
+                if conn.dirty and now - last_frame >= interval:
                     if conn.sent - conn.acked < MAX_INFLIGHT:
                         await ws.send_bytes(s.frame())
                         conn.sent = s.frame_number
                         conn.dirty = False
-                        last_frame = now
+                        # on the frame clock, not the tick's: ticks would round every interval up
+                        last_frame = max(last_frame + interval, now - interval)
                     elif s.running:
                         conn.frames_dropped += 1
             last = now
