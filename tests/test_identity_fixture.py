@@ -1,0 +1,42 @@
+"""The kernel's results are those recorded in tests/fixtures/exp2_identity.json, run for run, in float64.
+
+The fixture holds 40 random Exp 2 conditions x 5 run seeds, capped at 2,000 steps, recorded by
+``benchmarks/make_identity_fixture.py`` at the commit it names. A change that alters any run's steps or success
+(a kernel optimisation that is not exact, a reordered random draw) fails here; a change meant to alter the
+model must regenerate the fixture on purpose, and say so.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from shepherding import simulate
+from shepherding.experiments import experiment
+from shepherding.experiments.spec import build
+
+FIXTURE = Path(__file__).parent / "fixtures" / "exp2_identity.json"
+DOC = json.loads(FIXTURE.read_text(encoding="utf-8"))
+
+
+def test_the_fixture_is_what_it_says():
+    assert len(DOC["runs"]) == 40 and all(len(r["seeds"]) == 5 for r in DOC["runs"])
+    successes = sum(sum(r["success"]) for r in DOC["runs"])
+    assert 20 <= successes <= 180  # both outcomes, so both are pinned
+    axes = dict(experiment("exp2", "paper").axes)
+    for r in DOC["runs"]:
+        c = r["condition"]
+        assert c["n_dogs"] in axes["n_dogs"] and c["density"] in axes["density"] and c["pattern"] in axes["pattern"]
+
+
+@pytest.mark.parametrize("index", range(len(DOC["runs"])), ids=lambda i: str(i))
+def test_exp2_runs_are_identical_to_the_recorded_ones(index):
+    row = DOC["runs"][index]
+    spec = experiment("exp2", "paper")
+    scenario = build({**spec.base, **row["condition"]}).replace(max_steps=DOC["cap"])
+    res = simulate(scenario, [int(s) for s in row["seeds"]], dtype="float64")
+    np.testing.assert_array_equal(res.steps, row["steps"], err_msg=f"{row['condition']}: steps")
+    np.testing.assert_array_equal(res.success, row["success"], err_msg=f"{row['condition']}: success")
