@@ -82,7 +82,6 @@ class HerdingCore:
         if not allow_large:
             check_scenario(scenario)
             check_work("seeds", self.num_envs)
-        self.scenario = scenario
         self.action = action
         self.kind = ACTIONS[action]
         self.dtype = DTYPES[dtype]
@@ -139,22 +138,30 @@ class HerdingCore:
         """
         if not isinstance(scenario, Scenario):
             raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
-        old = self.scenario
-        for name in ("model", "strategy", "n_sheep", "n_dogs"):
-            if getattr(scenario, name) != getattr(old, name):
-                raise ValueError(
-                    f"{name}: {getattr(old, name)!r} -> {getattr(scenario, name)!r} changes the state's shape or the "
-                    "kernel; make a new HerdingCore"
-                )
-        if scenario.dog_strategy.ref != old.dog_strategy.ref:
-            raise ValueError("the strategy's code changed; make a new HerdingCore")
+        why = self.shape_change(scenario)
+        if why is not None:
+            raise ValueError(f"{why}; make a new HerdingCore")
         self._take_parameters(scenario)
-        gx, gy = self.goal
-        live = self.seeds >= 0
-        inside = (self.x - gx) ** 2 + (self.y - gy) ** 2 <= self.goal_radius**2
-        self.in_goal[live] = inside[live].sum(axis=1)
+        self._count_in_goal(np.flatnonzero(self.seeds >= 0))
         with self.using_threads():
             self._update_goal_distance()
+
+    def shape_change(self, scenario: Scenario) -> str | None:
+        """Why ``scenario`` cannot be taken by :meth:`set_scenario` (another model, strategy, N or M: another
+        state shape or kernel), or None if it can."""
+        old = self.scenario
+        for name in ("model", "strategy", "n_sheep", "n_dogs"):
+            was, now = getattr(old, name), getattr(scenario, name)
+            if now != was:
+                return f"{name}: {was!r} -> {now!r} changes the state's shape or the kernel"
+        if scenario.dog_strategy.ref != old.dog_strategy.ref:
+            return "the strategy's code changed"
+        return None
+
+    def _count_in_goal(self, idx: np.ndarray) -> None:
+        gx, gy = self.goal
+        inside = (self.x[idx] - gx) ** 2 + (self.y[idx] - gy) ** 2 <= self.goal_radius**2
+        self.in_goal[idx] = inside.sum(axis=1)
 
     def set_obstacles(self, obstacles: Any) -> None:
         """Replace the obstacles from the next step on: ``obstacles`` (K, 2) for every environment, or (B, K, 2)
@@ -233,8 +240,6 @@ class HerdingCore:
             self.ox = np.zeros((self.num_envs, k), dtype=self.dtype)
             self.oy = np.zeros((self.num_envs, k), dtype=self.dtype)
             self.n_obstacles = k
-        gx, gy = self.goal
-        r2 = self.goal_radius**2
         for e, seed in zip(idx, seed_list, strict=True):
             sheep, dogs, obstacles, dyn, disp = initial_state(self.scenario, seed)
             self.x[e], self.y[e] = sheep[:, 0], sheep[:, 1]
@@ -249,12 +254,12 @@ class HerdingCore:
             self.rng_dispersion[e] = disp
             self.steps[e] = 0
             self.success[e] = False
-            self.in_goal[e] = int(((self.x[e] - gx) ** 2 + (self.y[e] - gy) ** 2 <= r2).sum())
             self.bad[e] = -1
             self.collect[e] = 0
             self.drive[e] = 0
             self.last[e] = np.nan
             self.seeds[e] = seed
+        self._count_in_goal(idx)
         with self.using_threads():
             self._update_goal_distance()
         self.prev_goal_distance[idx] = self.goal_distance[idx]

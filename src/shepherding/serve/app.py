@@ -93,7 +93,7 @@ class LiveApp:
         if name not in ("trajectory.parquet", "replay.html"):
             return PlainTextResponse("downloads: trajectory.parquet or replay.html", status_code=404)
         s = conn.session
-        if s.recorder.last == []:
+        if not s.recorder.last:
             return PlainTextResponse("nothing recorded yet: step the run first", status_code=409)
         traj = s.trajectory()
         stem = f"shepherding-live-seed{s.seed}-step{traj.steps}"

@@ -10,7 +10,6 @@ it. A change is validated by ``Scenario.replace`` like any other, so the page's 
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -18,6 +17,7 @@ from shepherding import registry
 from shepherding.init.dogs import DOG_STARTS
 from shepherding.init.patterns import PATTERNS
 from shepherding.limits import MAX_LENGTH
+from shepherding.params import check_integer, check_number
 from shepherding.profiles import PROFILES
 from shepherding.scenario import MODELS, Scenario
 
@@ -86,16 +86,12 @@ class Control:
             if not isinstance(value, bool):
                 raise ValueError(f"{self.name}={value!r} must be true or false")
             return value
-        if self.kind in ("int", "float"):
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ValueError(f"{self.name}={value!r} is not a number")
-            if self.kind == "int":
-                if value != int(value):
-                    raise ValueError(f"{self.name}={value!r} is not an integer")
-                value = int(value)
-            if self.lo is not None and (value < self.lo or value > self.hi or (self.lo_open and value == self.lo)):
-                bounds = f"{'(' if self.lo_open else '['}{self.lo:g}, {self.hi:g}]"
-                raise ValueError(f"{self.name}={value!r} is out of range; allowed range {bounds}")
+        if self.kind == "int":
+            if isinstance(value, float) and value.is_integer():
+                value = int(value)  # a browser's number input sends 3 as 3.0 at times
+            return check_integer(self.name, value, int(self.lo) + self.lo_open, int(self.hi))
+        if self.kind == "float":
+            check_number(self.name, value, self.lo, self.hi, self.lo_open)
             return value
         if self.kind == "pattern":
             if isinstance(value, str):

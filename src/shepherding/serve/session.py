@@ -226,15 +226,11 @@ class LiveSession:
 
     def measured_speed(self) -> float:
         """Steps per second over (about) the last second."""
-        if len(self._times) < 2:
-            return 0.0
         now = time.perf_counter()
-        t1, s1 = self._times[-1]
-        for t0, s0 in self._times:
-            if now - t0 <= 1.0 or (t0, s0) == self._times[-2]:
-                break
-        if now - t1 > 1.0 or t1 <= t0:
+        recent = [(t, s) for t, s in self._times if now - t <= 1.0]
+        if len(recent) < 2 or recent[-1][0] <= recent[0][0]:
             return 0.0
+        (t0, s0), (t1, s1) = recent[0], recent[-1]
         return (s1 - s0) / (t1 - t0)
 
     # --- frames -------------------------------------------------------------------------------------
@@ -243,8 +239,7 @@ class LiveSession:
         """The present state as a binary frame (obstacles included if the page has not seen them yet)."""
         c = self.core
         sc = self.scenario
-        sheep = np.stack([c.x[0], c.y[0]], axis=-1).astype(np.float64)
-        dogs = np.stack([c.bx[0], c.by[0]], axis=-1)
+        sheep, dogs = c.sheep[0], c.dogs[0]
         centre = sheep.mean(axis=0)
         circles = np.array([ci.radii[0] for ci in flock_circles(sc, sheep[None], centre[None])], dtype=float)
         last = c.last[0]
@@ -401,9 +396,7 @@ class LiveSession:
         return [self.config()]
 
     def _adopt(self, new: Scenario, restart: bool) -> None:
-        same_kernel = all(getattr(new, k) == getattr(self.scenario, k) for k in ("model", "strategy", "n_sheep",
-                                                                                  "n_dogs"))  # fmt: skip
-        if same_kernel:
+        if self.core.shape_change(new) is None:
             self.core.set_scenario(new)
         else:
             self.core = HerdingCore(new, 1, threads=1)
@@ -455,9 +448,7 @@ class LiveSession:
     def _on_goal(self, msg: dict[str, Any]) -> list[dict[str, Any]]:
         lo, hi = self._view_limits()
         x, y = number(msg, "x", lo, hi), number(msg, "y", lo, hi)
-        new = self.scenario.replace(**{"arena.goal_x": x, "arena.goal_y": y})
-        self.core.set_scenario(new)
-        self.scenario = new
+        self._adopt(self.scenario.replace(**{"arena.goal_x": x, "arena.goal_y": y}), restart=False)
         self.log.append((self.step_count, f"goal moved to ({x:.1f}, {y:.1f})"))
         return [{"type": "values", "values": {"arena.goal_x": x, "arena.goal_y": y}}]
 
