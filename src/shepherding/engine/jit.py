@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import os
+import sys
 from pathlib import Path
 
+import llvmlite.binding as llvm_binding
 import numba as nb
 import numpy as np
 from numba import types
@@ -33,6 +36,40 @@ def _cache_dir() -> str:
 
 
 nb.config.CACHE_DIR = _cache_dir()
+
+
+def _bind_exp() -> str:
+    """Point the kernels' ``exp`` straight at glibc's exp kernel (docs/performance.md#exp); returns where it points.
+
+    LLVM lowers ``math.exp`` to a call of the symbol ``exp``, which Numba binds to its helper ``numba_exp``,
+    which calls glibc's ``exp``, a wrapper (errno handling) around its exp kernel ``__ieee754_exp``: three
+    calls per exp, where the wrappers cost about a third as much as the exp itself and a tenth of a kernel
+    step. glibc exports the kernel alone as ``__exp_finite`` (version GLIBC_2.15, kept for old binaries), so
+    binding ``exp`` to it gives every exp the same bits through one call; the kernels' code does not change.
+    Only with glibc, and after Numba has bound its own math symbols (which would otherwise replace this
+    binding). ``SHEPHERDING_DIRECT_EXP=0`` keeps Numba's binding.
+    """
+    if os.environ.get("SHEPHERDING_DIRECT_EXP", "1") == "0" or not sys.platform.startswith("linux"):
+        return "numba_exp"
+    try:
+        libc = ctypes.CDLL(None)
+        libc.gnu_get_libc_version.restype = ctypes.c_char_p
+        version = libc.gnu_get_libc_version().decode()
+        libc.dlvsym.restype = ctypes.c_void_p
+        libc.dlvsym.argtypes = [ctypes.c_void_p, ctypes.c_char_p, ctypes.c_char_p]
+        address = libc.dlvsym(ctypes.CDLL("libm.so.6")._handle, b"__exp_finite", b"GLIBC_2.15")
+    except (OSError, AttributeError):
+        return "numba_exp"
+    if not address:
+        return "numba_exp"
+    from numba.core.registry import cpu_target
+
+    cpu_target.target_context  # noqa: B018 (initialises the target, which binds Numba's math symbols)
+    llvm_binding.add_symbol("exp", address)
+    return f"glibc {version} __exp_finite"
+
+
+EXP_BINDING = _bind_exp()
 
 
 def kernels_cached() -> bool:

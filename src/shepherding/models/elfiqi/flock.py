@@ -11,6 +11,9 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
+
+from shepherding.engine.bits import trailing_zeros
 from shepherding.engine.geometry import box_jitter, m1_push, unit
 from shepherding.engine.jit import fconst, njit
 from shepherding.engine.world import W_CELL, W_K, W_S_BETA, W_S_PI
@@ -42,20 +45,128 @@ def pack(sc: Any) -> tuple[list[float], list[int]]:
     return f, i
 
 
+@njit(inline="always")
+def neighbours(xi, yi, x, y, rs2, ra2, d2s):
+    """Cohesion and the avoidance count of one sheep in one masked (vectorisable) pass over the flock: the sum
+    of the offsets to the sheep inside R^s_pi_pi and the count inside R^a_pi_pi. The sheep itself adds a zero
+    offset and counts once, so the sum points from p_i to its neighbours' mean. ``d2s`` receives the squared
+    distances."""
+    zero = fconst(xi, 0.0)
+    sx = zero
+    sy = zero
+    close = zero
+    for j in range(x.shape[0]):
+        dx = x[j] - xi
+        dy = y[j] - yi
+        d2 = dx * dx + dy * dy
+        d2s[j] = d2
+        inr = d2 < rs2
+        sx += dx if inr else zero
+        sy += dy if inr else zero
+        close += fconst(zero, 1.0) if d2 < ra2 else zero
+    return sx, sy, close
+
+
+@njit(inline="always")
+def avoidance(i, xi, yi, x, y, d2s, ra, ra2, k, norm, near_d2, near_x, near_y):
+    """M2 of one sheep that has a neighbour inside R^a_pi_pi: the sum of exp(-k d / R^a) unit pushes away
+    from its neighbours there, over ``norm`` (docs/model.md#sheep-forces).
+
+    The neighbours are found 64 at a time (docs/performance.md#neighbour-masks): a vectorised pass over the
+    squared distances ``d2s`` of the sheep-sheep pass turns ``d2 < R^a^2`` into a bit mask, and the set bits
+    are walked in increasing order, a branch per neighbour rather than one per sheep of the flock. Each
+    neighbour's squared distance and position are copied out (``near_d2``, ``near_x``, ``near_y``), so the sum
+    below reads them in order, not by gathers. The sum's loop is the one the kernel has always had, with
+    exp(-k d / R^a) written exp(d (-k / R^a)) as LLVM computed it: LLVM vectorises it (16 terms at a time,
+    then 4, then one by one), and that fixes the order of its additions, so changing the loop changes the
+    bits of the result (docs/performance.md#exactness).
+    """
+    zero = fconst(xi, 0.0)
+    avx = zero
+    avy = zero
+    n = x.shape[0]
+    one = np.uint64(1)
+    n_close = 0
+    for lo in range(0, n, 64):
+        hi = min(lo + 64, n)
+        block = d2s[lo:hi]  # indexed from 0, so LLVM sees indices >= 0 and loads contiguously, not by gathers
+        mask = np.uint64(0)
+        for b in range(block.shape[0]):
+            mask |= np.uint64(block[b] < ra2) << np.uint64(b)
+        if lo <= i < hi:
+            mask &= ~(one << np.uint64(i - lo))
+        while mask != 0:
+            j = lo + np.int64(trailing_zeros(mask))
+            near_d2[n_close] = d2s[j]
+            near_x[n_close] = x[j]
+            near_y[n_close] = y[j]
+            n_close += 1
+            mask &= mask - one
+    c0 = -k / ra
+    for c in range(n_close):
+        w = math.exp(math.sqrt(near_d2[c]) * c0)
+        ux, uy = unit(xi - near_x[c], yi - near_y[c])
+        avx += w * ux
+        avy += w * uy
+    return avx / norm, avy / norm
+
+
+@njit(inline="always")
+def dog_push(xi, yi, bx, by, rpb2, ratio, k, r3):
+    """Escape from the dogs: the sum of M1(s = S_beta/S_pi, d, R2, R2 + R3) over the dogs inside R_pi_beta."""
+    zero = fconst(xi, 0.0)
+    dgx = zero
+    dgy = zero
+    for j in range(bx.shape[0]):
+        dx = xi - bx[j]
+        dy = yi - by[j]
+        d2 = dx * dx + dy * dy
+        if d2 < rpb2:
+            px, py = m1_push(dx, dy, d2, ratio, k, r3)
+            dgx += px
+            dgy += py
+    return dgx, dgy
+
+
+@njit(inline="always")
+def obstacle_push(xi, yi, grid, cell, rpo, rpo2, s_pi, k):
+    """The obstacles' push: the sum of M1(s = S_pi, d, 0, R^a_pi_o), measured to the centre, over the obstacles
+    inside R^a_pi_o, found in the 3x3 cells of ``grid`` around the sheep."""
+    gx0, gy0, ncx, ncy, gstart, gxs, gys = grid
+    zero = fconst(xi, 0.0)
+    obx = zero
+    oby = zero
+    if ncx > 0:
+        cx = int(math.floor((xi - gx0) / cell))
+        cy = int(math.floor((yi - gy0) / cell))
+        for gy_ in range(max(cy - 1, 0), min(cy + 2, ncy)):
+            for gx_ in range(max(cx - 1, 0), min(cx + 2, ncx)):
+                c = gx_ + ncx * gy_
+                for q in range(gstart[c], gstart[c + 1]):
+                    dx = xi - gxs[q]
+                    dy = yi - gys[q]
+                    d2 = dx * dx + dy * dy
+                    if d2 < rpo2:
+                        px, py = m1_push(dx, dy, d2, s_pi, k, rpo)
+                        obx += px
+                        oby += py
+    return obx, oby
+
+
 @njit
 def step(world, params, flags, x, y, vx, vy, bx, by, ox, oy, grid, us, ug, nx, ny, nvx, nvy, scratch, iscratch):
     """Eq. 2 for every sheep: F = W_v F_v + W_Lambda F_coh + W_pi_beta F_dog + W_pi_pi F_avoid
     + W_e F_eps + W_pi_o F_obs; the sheep steps S_pi along unit(F).
 
     ``grid`` is the obstacle cell list of :func:`shepherding.engine.grid.build_grid` (cell = R^a_pi_o);
-    ``scratch[0]`` (N,) float and ``iscratch[0]`` (N,) int are scratch. The flock contract:
-    docs/model.md#strategy-contract.
+    ``scratch`` (4, N) float is scratch: the squared distances of one sheep to the others, and its close
+    neighbours' squared distances and positions. The flock contract: docs/model.md#strategy-contract.
     """
     d2s = scratch[0]
-    close_idx = iscratch[0]
+    near_d2 = scratch[1]
+    near_x = scratch[2]
+    near_y = scratch[3]
     n = x.shape[0]
-    n_dogs = bx.shape[0]
-    gx0, gy0, ncx, ncy, gstart, gxs, gys = grid
     zero = fconst(world[W_K], 0.0)
     k = world[W_K]
     rs2 = params[R_S] * params[R_S]
@@ -76,74 +187,21 @@ def step(world, params, flags, x, y, vx, vy, bx, by, ox, oy, grid, us, ug, nx, n
     for i in range(n):
         xi = x[i]
         yi = y[i]
-        # Cohesion and the avoidance count in one masked (vectorisable) pass. The sheep itself adds a
-        # zero offset, so the sum points from p_i to its neighbours' mean.
-        sx = zero
-        sy = zero
-        close = zero
-        for j in range(n):
-            dx = x[j] - xi
-            dy = y[j] - yi
-            d2 = dx * dx + dy * dy
-            d2s[j] = d2
-            inr = d2 < rs2
-            sx += dx if inr else zero
-            sy += dy if inr else zero
-            close += fconst(zero, 1.0) if d2 < ra2 else zero
+        sx, sy, close = neighbours(xi, yi, x, y, rs2, ra2, d2s)
         cohx, cohy = unit(sx, sy)
-        # Collision avoidance with M2 (only when a neighbour is inside R^a_pi_pi).
         avx = zero
         avy = zero
         if close > fconst(zero, 1.5):  # the sheep itself always counts once
-            # Gather the few close neighbours first: a masked loop with exp inside gets if-converted
-            # by the vectoriser into an exp for every sheep.
-            n_close = 0
-            for j in range(n):
-                if d2s[j] < ra2 and j != i:
-                    close_idx[n_close] = j
-                    n_close += 1
-            for c in range(n_close):
-                j = close_idx[c]
-                w = math.exp(-k * math.sqrt(d2s[j]) / ra)
-                ux, uy = unit(xi - x[j], yi - y[j])
-                avx += w * ux
-                avy += w * uy
             norm = sqrt_n if m2_total else math.sqrt(close - fconst(zero, 1.0))
-            avx /= norm
-            avy /= norm
-        # Escape from dogs: M1(s = S_beta/S_pi, d, R2, R2 + R3), no cut-off below R_pi_beta.
-        dgx = zero
-        dgy = zero
-        for j in range(n_dogs):
-            dx = xi - bx[j]
-            dy = yi - by[j]
-            d2 = dx * dx + dy * dy
-            if d2 < rpb2:
-                px, py = m1_push(dx, dy, d2, ratio, k, r3)
-                dgx += px
-                dgy += py
-        # Obstacles: M1(s = S_pi, d, 0, R^a_pi_o), measured to the centre.
-        obx = zero
-        oby = zero
-        if ncx > 0:
-            cx = int(math.floor((xi - gx0) / cell))
-            cy = int(math.floor((yi - gy0) / cell))
-            for gy_ in range(max(cy - 1, 0), min(cy + 2, ncy)):
-                for gx_ in range(max(cx - 1, 0), min(cx + 2, ncx)):
-                    c = gx_ + ncx * gy_
-                    for q in range(gstart[c], gstart[c + 1]):
-                        dx = xi - gxs[q]
-                        dy = yi - gys[q]
-                        d2 = dx * dx + dy * dy
-                        if d2 < rpo2:
-                            px, py = m1_push(dx, dy, d2, s_pi, k, rpo)
-                            obx += px
-                            oby += py
+            avx, avy = avoidance(i, xi, yi, x, y, d2s, ra, ra2, k, norm, near_d2, near_x, near_y)
+        dgx, dgy = dog_push(xi, yi, bx, by, rpb2, ratio, k, r3)
+        obx, oby = obstacle_push(xi, yi, grid, cell, rpo, rpo2, s_pi, k)
         jx, jy = box_jitter(us[i, 0], us[i, 1], eta, unit_noise)
-        fx = w_v * vx[i] + w_l * cohx + w_pb * dgx + w_pp * avx + w_e * jx + w_po * obx
-        fy = w_v * vy[i] + w_l * cohy + w_pb * dgy + w_pp * avy + w_e * jy + w_po * oby
-        hx, hy = unit(fx, fy)
+        nvx[i] = w_v * vx[i] + w_l * cohx + w_pb * dgx + w_pp * avx + w_e * jx + w_po * obx  # F, for now
+        nvy[i] = w_v * vy[i] + w_l * cohy + w_pb * dgy + w_pp * avy + w_e * jy + w_po * oby
+    for i in range(n):  # headings and steps in a loop of their own: it vectorises (sqrt, division) over sheep
+        hx, hy = unit(nvx[i], nvy[i])
         nvx[i] = hx
         nvy[i] = hy
-        nx[i] = xi + s_pi * hx
-        ny[i] = yi + s_pi * hy
+        nx[i] = x[i] + s_pi * hx
+        ny[i] = y[i] + s_pi * hy
