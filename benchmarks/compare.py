@@ -23,6 +23,7 @@ import sys
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -65,10 +66,11 @@ def worktree(rev: str) -> Iterator[Path]:
         shutil.rmtree(folder, ignore_errors=True)
 
 
-def measure(tree: Path, cases: list[dict], cache: Path) -> list[float]:
+def measure(tree: Path, cases: Any, cache: Path, worker: str = WORKER) -> Any:
+    """Run ``worker`` in ``tree`` (one thread, its own Numba cache) on ``cases``; its last line of JSON."""
     env = dict(os.environ, PYTHONPATH=str(tree / "src"), NUMBA_CACHE_DIR=str(cache), NUMBA_NUM_THREADS="1")
     proc = subprocess.run(
-        [sys.executable, "-c", WORKER, json.dumps(cases)], env=env, capture_output=True, text=True, cwd=tree
+        [sys.executable, "-c", worker, json.dumps(cases)], env=env, capture_output=True, text=True, cwd=tree
     )
     if proc.returncode != 0:
         raise RuntimeError(f"measuring in {tree} failed:\n{proc.stderr[-3000:]}")

@@ -14,10 +14,8 @@ same runs to the same ends: the script checks that every run's steps and success
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import random
-import subprocess
 import sys
 import tempfile
 import time
@@ -58,18 +56,8 @@ def project(cost: np.ndarray, total_runs: int, workers: int, seed: int) -> tuple
     return cost.mean() * total_runs / workers / 3600, lo / 3600, hi / 3600
 
 
-def run_chunk(tree: Path, job: dict, cache: Path) -> list[list]:
-    env = dict(os.environ, PYTHONPATH=str(tree / "src"), NUMBA_CACHE_DIR=str(cache), NUMBA_NUM_THREADS="1")
-    proc = subprocess.run(
-        [sys.executable, "-c", WORKER, json.dumps(job)], env=env, capture_output=True, text=True, cwd=tree
-    )
-    if proc.returncode != 0:
-        raise RuntimeError(f"timing in {tree} failed:\n{proc.stderr[-3000:]}")
-    return json.loads(proc.stdout.strip().splitlines()[-1])
-
-
 def against(rev: str, args: argparse.Namespace, total_runs: int, n: int) -> None:
-    from compare import ROOT, git, worktree
+    from compare import ROOT, git, measure, worktree
 
     commit = git("rev-parse", "--short", rev)
     chunks = np.array_split(np.arange(n), max(1, min(args.chunks, n)))
@@ -79,8 +67,8 @@ def against(rev: str, args: argparse.Namespace, total_runs: int, n: int) -> None
     with worktree(rev) as old, tempfile.TemporaryDirectory(prefix="shepherding-estimate-numba-") as cache:
         for k, idx in enumerate(chunks):
             job = {"scale": args.scale, "seed": args.seed, "sample": n, "indices": [int(i) for i in idx]}
-            before += run_chunk(old, job, Path(cache) / "before")
-            after += run_chunk(ROOT, job, Path(cache) / "after")
+            before += measure(old, job, Path(cache) / "before", WORKER)
+            after += measure(ROOT, job, Path(cache) / "after", WORKER)
             print(f"  chunk {k + 1}/{len(chunks)} done ({time.perf_counter() - started:.0f} s)", flush=True)
     differ = sum(b[1:] != a[1:] for b, a in zip(before, after, strict=True))
     cb = np.array([b[0] for b in before])
