@@ -8,6 +8,7 @@ dtype)`` makes sure the kernel is loaded from Numba's cache, compiling it in a c
 
 from __future__ import annotations
 
+import functools
 import os
 import subprocess
 import sys
@@ -150,8 +151,10 @@ def pack(scenarios: Sequence[Any], dtype: Any) -> Rows:
 # --- loading the cached build ----------------------------------------------------------------------------
 
 
+@functools.cache
 def signature(dtype: str) -> tuple:
-    """``run_batch``'s argument types for a float type: every kernel of every pair shares them."""
+    """``run_batch``'s argument types for a float type: every kernel of every pair shares them (made once per
+    dtype: building Numba types costs about a millisecond, on every ``simulate`` call otherwise)."""
     f = np.dtype(dtype)
 
     def arr(ndim: int, kind: Any = f) -> Any:
@@ -169,8 +172,17 @@ def signature(dtype: str) -> tuple:
     )  # fmt: skip
 
 
+@functools.cache
+def _stepping_signatures(dtype: str) -> tuple[tuple[str, tuple], ...]:
+    return tuple(_build_stepping_signatures(dtype).items())
+
+
 def stepping_signatures(dtype: str) -> dict[str, tuple]:
     """The stepping core's entry points (``advance_batch``, ``expert_batch``) and their argument types."""
+    return dict(_stepping_signatures(dtype))
+
+
+def _build_stepping_signatures(dtype: str) -> dict[str, tuple]:
     f = np.dtype(dtype)
 
     def arr(ndim: int, kind: Any = f) -> Any:
