@@ -35,8 +35,9 @@ from shepherding import simulate
 from shepherding.engine.geometry import box_jitter, flock_stats, unit
 from shepherding.engine.grid import build_grid
 from shepherding.engine.jit import njit
+from shepherding.engine.loop import _all_finite, _in_goal
 from shepherding.engine.rng import fill_uniform
-from shepherding.engine.world import W_CELL, W_K, W_S_BETA, W_S_PI
+from shepherding.engine.world import W_CELL, W_GR, W_GX, W_GY, W_K, W_S_BETA, W_S_PI
 from shepherding.experiments import experiment
 from shepherding.kernels import pack
 from shepherding.models.elfiqi import dogs as elfiqi_dogs
@@ -124,7 +125,7 @@ def _repeat_part(part, reps, world, fp, fi, sp, si, x, y, vx, vy, bx, by, ox, oy
             elfiqi_dogs.circular_path(world, sp, si, bx, by, nbx, nby, tx, ty, cx, cy, spread)
             acc += nbx[0]
         elif part == 9:
-            acc += _goal_and_finite(world, x, y, bx, by)
+            acc += _in_goal(x, y, world[W_GX], world[W_GY], world[W_GR]) + _all_finite(x, y, bx, by)
         elif part == 10:
             fill_uniform(stream, us)
             fill_uniform(stream, ud)
@@ -139,21 +140,6 @@ def _repeat_part(part, reps, world, fp, fi, sp, si, x, y, vx, vy, bx, by, ox, oy
                              tx, ty, mode, chased, nbx, nby)  # fmt: skip
             acc += nbx[0]
     return acc
-
-
-@njit
-def _goal_and_finite(world, x, y, bx, by):
-    from_loop_gx, from_loop_gy, gr = world[2], world[3], world[4]
-    r2 = gr * gr
-    count = 0
-    for i in range(x.shape[0]):
-        count += (x[i] - from_loop_gx) ** 2 + (y[i] - from_loop_gy) ** 2 <= r2
-    ok = 1
-    for i in range(x.shape[0]):
-        ok &= np.isfinite(x[i]) and np.isfinite(y[i])
-    for j in range(bx.shape[0]):
-        ok &= np.isfinite(bx[j]) and np.isfinite(by[j])
-    return count + ok
 
 
 def time_part(part: int, reps: int, repeats: int, args: tuple) -> float:
