@@ -1,6 +1,6 @@
 """Where a kernel step's time goes on the Exp 2 mix: the cost of each part of the El-Fiqi step, per env-step.
 
-    python benchmarks/profile_kernel.py [--runs 40] [--every 250] [--repeats 20] [--seed 0]
+    python benchmarks/profile_kernel.py [--runs 40] [--every 250] [--repeats 20] [--seed 0] [--dogs M] [--density D]
 
 Method. ``--runs`` runs are drawn at random from the paper-scale Exp 2 design (every condition equally likely,
 as in ``estimate_exp2.py``) and run with the kernel, recording every step; the kernel's own cost per env-step
@@ -193,10 +193,20 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=15)
     ap.add_argument("--reps", type=int, default=20, help="calls per timed repeat")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--dogs", type=int, default=None, help="only conditions with this many dogs")
+    ap.add_argument("--density", type=float, default=None, help="only conditions of this obstacle density")
     args = ap.parse_args()
     numba.set_num_threads(1)
     spec = experiment("exp2", "paper")
-    sample = random.Random(args.seed).sample(list(spec.runs()), args.runs)
+    design = [
+        r
+        for r in spec.runs()
+        if (args.dogs is None or r.scenario.n_dogs == args.dogs)
+        and (args.density is None or math.isclose(r.scenario.density, args.density))
+    ]
+    if len(design) < args.runs:
+        ap.error(f"only {len(design)} runs match --dogs/--density, fewer than --runs {args.runs}")
+    sample = random.Random(args.seed).sample(design, args.runs)
     simulate(sample[0].scenario.replace(max_steps=1), [0], threads=1)  # load the kernels
     total_steps, total_wall = 0, 0.0
     costs = {name: [] for name in [*PARTS, *WHOLE]}

@@ -131,25 +131,43 @@ def dog_push(xi, yi, bx, by, rpb2, ratio, k, r3):
 @njit(inline="always")
 def obstacle_push(xi, yi, grid, cell, rpo, rpo2, s_pi, k):
     """The obstacles' push: the sum of M1(s = S_pi, d, 0, R^a_pi_o), measured to the centre, over the obstacles
-    inside R^a_pi_o, found in the 3x3 cells of ``grid`` around the sheep."""
+    inside R^a_pi_o, found in the 3x3 cells of ``grid`` around the sheep.
+
+    The three cells of a row are consecutive in the cell list, so each row is one contiguous run of obstacles;
+    a vectorised pass turns ``d2 < R^a_pi_o^2`` into a bit mask 64 obstacles at a time, and the set bits are
+    walked in order: the obstacles in range are summed in the order the cell scan visits them, with a branch
+    per obstacle in range rather than one per obstacle tested (docs/performance.md#obstacle-masks)."""
     gx0, gy0, ncx, ncy, gstart, gxs, gys = grid
     zero = fconst(xi, 0.0)
     obx = zero
     oby = zero
-    if ncx > 0:
-        cx = int(math.floor((xi - gx0) / cell))
-        cy = int(math.floor((yi - gy0) / cell))
-        for gy_ in range(max(cy - 1, 0), min(cy + 2, ncy)):
-            for gx_ in range(max(cx - 1, 0), min(cx + 2, ncx)):
-                c = gx_ + ncx * gy_
-                for q in range(gstart[c], gstart[c + 1]):
-                    dx = xi - gxs[q]
-                    dy = yi - gys[q]
-                    d2 = dx * dx + dy * dy
-                    if d2 < rpo2:
-                        px, py = m1_push(dx, dy, d2, s_pi, k, rpo)
-                        obx += px
-                        oby += py
+    if ncx == 0:
+        return obx, oby
+    one = np.uint64(1)
+    cx = int(math.floor((xi - gx0) / cell))
+    cy = int(math.floor((yi - gy0) / cell))
+    lo_x = max(cx - 1, 0)
+    hi_x = min(cx + 2, ncx)
+    if lo_x >= hi_x:
+        return obx, oby
+    for gy_ in range(max(cy - 1, 0), min(cy + 2, ncy)):
+        q1 = gstart[hi_x + ncx * gy_]
+        for q0 in range(gstart[lo_x + ncx * gy_], q1, 64):
+            bxs = gxs[q0 : min(q0 + 64, q1)]  # indexed from 0: contiguous loads (see avoidance)
+            bys = gys[q0 : min(q0 + 64, q1)]
+            mask = np.uint64(0)
+            for b in range(bxs.shape[0]):
+                dx = xi - bxs[b]
+                dy = yi - bys[b]
+                mask |= np.uint64(dx * dx + dy * dy < rpo2) << np.uint64(b)
+            while mask != 0:
+                b = np.int64(trailing_zeros(mask))
+                mask &= mask - one
+                dx = xi - bxs[b]
+                dy = yi - bys[b]
+                px, py = m1_push(dx, dy, dx * dx + dy * dy, s_pi, k, rpo)
+                obx += px
+                oby += py
     return obx, oby
 
 
