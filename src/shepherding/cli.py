@@ -330,6 +330,23 @@ def status(folder, repair) -> None:
     print(store_status(folder))
 
 
+@app.command()
+@click.argument("folder", type=click.Path(exists=True, file_okay=False))
+@click.option("--rows", "rows", type=click.IntRange(1, 10_000_000), default=100_000, show_default=True,
+              help="Runs per shard after compaction.")  # fmt: skip
+@click.option("--level", type=click.IntRange(1, 22), default=9, show_default=True, help="zstd compression level.")
+def compact(folder, rows, level) -> None:
+    """Rewrite a store's many small shards as a few large zstd ones (same rows, same values), e.g. to commit or
+    ship it; crash-safe, and refused while a sweep holds the store."""
+    from shepherding.experiments.store import Store
+
+    store = Store(folder)
+    store.manifest()  # a store, not just any folder
+    with store.locked():
+        done = store.compact(rows_per_shard=rows, level=level)
+    print(f"{store.folder}: {done}")
+
+
 def _run_with_progress(scenario, seeds: list[int], dtype: str, threads: int | None, quiet: bool):
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn

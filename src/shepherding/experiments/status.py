@@ -27,6 +27,11 @@ def store_status(folder: str | Path) -> str:
         f"{manifest['experiment']['name']}{scale}: {done}/{total} runs ({100 * done / max(total, 1):.1f}%)",
         f"  unsuccessful (hit the step cap): {failures}   errors: {errors}",
     ]
+    if store.compacting():
+        lines.append(
+            f"  a compaction is under way or was killed: readers see the shards it replaces until it is done; the "
+            f"next `shepherding compact {store.folder}`, sweep or status --repair finishes or undoes it"
+        )
     if scan.problems:
         lines.append(f"  {len(scan.problems)} bad shard(s), not counted:")
         lines += [f"    {p}" for p in scan.problems]
@@ -63,6 +68,7 @@ def repair_store(folder: str | Path) -> list[str]:
     store = Store(folder)
     store.manifest()  # a store, not just any folder
     with store.locked():
+        store.clean_temporaries()  # and settles a compaction that was killed
         scan = store.scan()
         moved = store.quarantine(scan.problems)
     if not moved:

@@ -20,6 +20,7 @@ from __future__ import annotations
 import contextlib
 import datetime as _dt
 import errno
+import functools
 import hashlib
 import json
 import os
@@ -41,6 +42,8 @@ from shepherding.scenario import Scenario
 MANIFEST = "_manifest.json"
 LOCK = "_lock"
 QUARANTINE = "_quarantine"
+COMPACTING = "_compacting.json"  # a compaction's journal: which shards replace which (see Store.compact)
+COMPRESSION = "zstd"  # every shard this package writes; a reader takes any codec Parquet has
 FORMAT = 2  # 2: run IDs include the variant name and numbers are normalised before hashing (run identity v2)
 SHARD_NAME = re.compile(r"part-[0-9a-f]{20}\.parquet")
 
@@ -205,9 +208,10 @@ class Scan:
     problems: list[Problem] = field(default_factory=list)
     shards: list[Path] = field(default_factory=list)
 
-    @property
-    def run_ids(self) -> set[str]:
-        return set(self.table.column("run_id").to_pylist())
+    @functools.cached_property
+    def run_ids(self) -> frozenset[str]:
+        # cached: a resume tests every planned run against it (built per call, that was quadratic)
+        return frozenset(self.table.column("run_id").to_pylist())
 
 
 def shard_name(run_ids: Iterable[str]) -> str:
@@ -492,7 +496,7 @@ class Store:
             self._plan = (manifest.get("plan_hash"), frozenset(ids) if ok else None)
         return self._plan[1]
 
-    def scan(self, plan: Iterable[str] | None = None) -> Scan:
+    def scan(self, plan: Iterable[str] | None = None, _retries: int = 3) -> Scan:
         """Read and validate every shard: file type, name, checksums, schema, run IDs of the plan, no run stored
         twice. Bad entries are returned as problems (nothing here raises for them)."""
         if not self.folder.is_dir():
@@ -503,7 +507,10 @@ class Store:
         tables: list[pa.Table] = []
         good: list[Path] = []
         seen: dict[str, Path] = {}
+        skip = self._superseded()
         for path in self.entries():
+            if path.name in skip:
+                continue
             if not _regular(path):
                 problems.append(Problem(path, "not a regular file"))
                 continue
@@ -514,6 +521,8 @@ class Store:
                 with pq.ParquetFile(path, page_checksum_verification=True) as shard:
                     table = shard.read()
             except (OSError, pa.ArrowException) as e:
+                if not path.exists() and _retries > 0:  # a compaction replaced it while we read: read again
+                    return self.scan(plan, _retries=_retries - 1)
                 problems.append(Problem(path, f"unreadable or corrupt ({_first_line(e)})"))
                 continue
             why = _check_shard(path, table)
@@ -575,7 +584,7 @@ class Store:
         return matches[0]
 
     def done_ids(self) -> set[str]:
-        return self.scan().run_ids
+        return set(self.scan().run_ids)
 
     # --- writing (under the lock) ---
 
@@ -589,11 +598,15 @@ class Store:
         path = self.folder / shard_name(r["run_id"] for r in rows)
         if path.exists():
             return None
-        table = pa.Table.from_pylist(rows, schema=SCHEMA)
+        self._write_table(pa.Table.from_pylist(rows, schema=SCHEMA), path)
+        return path
+
+    def _write_table(self, table: pa.Table, path: Path, level: int | None = None) -> None:
+        """Write ``table`` to ``path`` whole or not at all: a hidden temporary, fsynced, then renamed."""
         tmp = self.folder / f".{path.name}.{os.getpid()}.tmp"
         try:
             with open(tmp, "wb") as fh:
-                pq.write_table(table, fh, compression="snappy", write_page_checksum=True)
+                pq.write_table(table, fh, compression=COMPRESSION, compression_level=level, write_page_checksum=True)
                 fh.flush()
                 os.fsync(fh.fileno())
             os.replace(tmp, path)
@@ -605,14 +618,15 @@ class Store:
             with contextlib.suppress(OSError):
                 tmp.unlink()
             raise
-        return path
 
     def clean_temporaries(self) -> int:
-        """Remove temporary files left by a killed writer. Only the lock holder writes, so while this process
-        holds the lock every temporary is stale."""
+        """Remove temporary files left by a killed writer, and finish (or undo) a compaction it left half done.
+        Only the lock holder writes, so while this process holds the lock every temporary is stale."""
         self._require_lock()
+        self._settle_compaction()
         n = 0
-        for tmp in [*self.folder.glob(".part-*.tmp"), *self.folder.glob(f".{MANIFEST}.*.tmp")]:
+        temporaries = [f".{name}.*.tmp" for name in ("part-*", MANIFEST, COMPACTING)]
+        for tmp in [p for pattern in temporaries for p in self.folder.glob(pattern)]:
             with contextlib.suppress(FileNotFoundError):
                 tmp.unlink()
                 n += 1
@@ -640,16 +654,130 @@ class Store:
             raise os_error(qdir, e, "cannot move bad shards to") from None
         return moved
 
-    def _write_json(self, path: Path, data: dict[str, Any]) -> None:
+    # --- compaction ---
+
+    def compact(self, rows_per_shard: int = 100_000, level: int = 9) -> Compaction:
+        """Rewrite the valid shards as few large ones (zstd at ``level``, rows sorted by run ID); needs the lock.
+
+        A sweep writes one small shard per chunk of runs, so a big store is mostly Parquet metadata: compacted,
+        Exp 2 at paper scale (91,800 runs) is about 5 MB. The rows, their columns and their values are unchanged,
+        and each new shard is named by its run IDs like any other. Refuses a store with bad shards (repair it
+        first). Crash-safe: a journal (``_compacting.json``) names the shards to write and the shards they
+        replace before anything is written, readers skip whichever set is not yet (or no longer) whole, and the
+        next writer to take the lock finishes or undoes a compaction that was killed."""
+        self._require_lock()
+        if not 1 <= rows_per_shard <= 10_000_000:
+            raise ValueError(f"rows_per_shard must be in [1, 10000000], got {rows_per_shard}")
+        if not 1 <= level <= 22:
+            raise ValueError(f"level (zstd) must be in [1, 22], got {level}")
+        self.clean_temporaries()
+        scan = self.scan()
+        if scan.problems:
+            raise StoreCorrupt(self.problem_text(scan.problems), scan.problems)
+        before = sum(p.stat().st_size for p in scan.shards)
+        if not scan.shards:
+            return Compaction(0, 0, 0, 0, 0)
+        table = scan.table.sort_by("run_id")
+        parts = [table.slice(i, rows_per_shard) for i in range(0, len(table), rows_per_shard)]
+        new = {shard_name(t.column("run_id").to_pylist()): t for t in parts}
+        old = [p.name for p in scan.shards]
+        journal = self.folder / COMPACTING
+        self._write_json(journal, {"new": sorted(new), "old": old, "started": now()}, durable=True)
+        for name, part in new.items():
+            path = self.folder / name
+            if not path.exists():  # already compacted this way
+                self._write_table(part, path, level)
+        self._settle_compaction()
+        after = sum((self.folder / n).stat().st_size for n in new)
+        return Compaction(len(table), len(old), before, len(new), after)
+
+    def compacting(self) -> bool:
+        """Whether a compaction's journal stands (one is running, or was killed and not yet settled)."""
+        return (self.folder / COMPACTING).exists()
+
+    def _journal(self) -> dict[str, list[str]] | None:
+        try:
+            data = json.loads((self.folder / COMPACTING).read_text())
+        except FileNotFoundError:
+            return None
+        except (OSError, ValueError) as e:
+            raise StoreError(f"{self.folder / COMPACTING}: unreadable ({e}); the store cannot be used") from None
+        return {"new": list(data.get("new", [])), "old": list(data.get("old", []))}
+
+    def _compaction_whole(self, journal: dict[str, list[str]]) -> bool:
+        """Whether every new shard of the journal is in place (a shard is whole or absent: renamed when done)."""
+        return all((self.folder / n).is_file() for n in journal["new"])
+
+    def _superseded(self) -> frozenset[str]:
+        """The entries a reader skips while a compaction's journal stands: the old shards once every new one is
+        in place, else the new ones written so far."""
+        journal = self._journal()
+        if journal is None:
+            return frozenset()
+        keep = set(journal["new"]) & set(journal["old"])
+        drop = journal["old"] if self._compaction_whole(journal) else journal["new"]
+        return frozenset(drop) - keep
+
+    def _settle_compaction(self) -> None:
+        """Finish a compaction whose new shards are all in place (remove the old ones), or undo one that was
+        killed before (remove the new ones), then drop its journal. Needs the lock."""
+        self._require_lock()
+        journal = self._journal()
+        if journal is None:
+            return
+        for name in self._superseded():
+            with contextlib.suppress(FileNotFoundError):
+                (self.folder / name).unlink()
+        _fsync_dir(self.folder)
+        (self.folder / COMPACTING).unlink()
+        _fsync_dir(self.folder)
+
+    def _write_json(self, path: Path, data: dict[str, Any], durable: bool = False) -> None:
         self._require_lock()
         tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
         try:
             tmp.write_text(json.dumps(data, indent=2, default=str))
+            if durable:
+                with open(tmp, "rb+") as fh:
+                    os.fsync(fh.fileno())
             os.replace(tmp, path)
+            if durable:
+                _fsync_dir(self.folder)
         except OSError as e:
             with contextlib.suppress(OSError):
                 tmp.unlink()
             raise os_error(path, e, "cannot write") from None
+
+
+@dataclass(frozen=True)
+class Compaction:
+    """What :meth:`Store.compact` did."""
+
+    runs: int
+    shards_before: int
+    bytes_before: int
+    shards_after: int
+    bytes_after: int
+
+    def __str__(self) -> str:
+        return (
+            f"{self.runs} runs: {self.shards_before} shards, {self.bytes_before / 1e6:.1f} MB -> "
+            f"{self.shards_after} shard(s), {self.bytes_after / 1e6:.1f} MB"
+        )
+
+
+def _fsync_dir(folder: Path) -> None:
+    """Make renames and removals in ``folder`` durable (a no-op where directories cannot be opened)."""
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
 
 
 def plan_hash(run_ids: Iterable[str]) -> str:
