@@ -83,6 +83,11 @@ def test_report_writes_every_figure_and_table(reproduced):
     summary = json.loads((rep / "summary.json").read_text())
     assert sorted(summary["figures"]) == sorted(FIGURES)
     assert sum(summary["claims"].values()) == 30
+    checked = summary["claims_checked"]
+    assert len(checked) == 30 and {c["verdict"] for c in checked} <= {"holds", "does not hold", "cannot be checked"}
+    assert sum(c["verdict"] == "holds" for c in checked) == summary["claims"]["holds"]
+    cfg = t["configuration"]
+    assert summary["runs"] == {name: int(n) for name, n in zip(cfg.experiment, cfg["runs stored"], strict=True)}
     html = (rep / "index.html").read_text()
     assert "http://" not in html.replace("http://www.w3.org", "") and "https://" not in html  # self-contained
 

@@ -18,6 +18,7 @@ import pandas as pd
 import pytest
 
 from shepherding.experiments import load_toml
+from shepherding.experiments.status import store_status
 from shepherding.experiments.store import Store
 from shepherding.experiments.sweep import run_sweep
 
@@ -234,6 +235,10 @@ def test_ctrl_c_stops_a_two_worker_sweep_keeps_finished_chunks_and_resumes(spec_
     assert final.returncode == 0, final.stderr
     assert f"{120 - stored} this session" in final.stdout and f"{stored} already there" in final.stdout
     check_complete(Store(out), reference)
+    sessions = Store(out).manifest()["sessions"]
+    assert [x["how"] for x in sessions] == ["SIGINT", "finished"]
+    assert [x["runs_stored"] for x in sessions] == [stored, 120 - stored]
+    assert "sweeping time:" in store_status(out) and "over 2 session(s)" in store_status(out)
 
 
 @pytest.mark.skipif(not Path("/proc").exists(), reason="needs /proc to find worker processes")
@@ -245,6 +250,9 @@ def test_sigterm_to_the_driver_alone_stops_the_sweep_and_its_workers(spec_file, 
     assert "interrupted by SIGTERM" in err.strip().splitlines()[-1]
     assert not _wait_gone(proc.pid), "orphaned worker processes"
     assert Store(out).read().run_id.is_unique  # valid shards only (the Ctrl-C test resumes to the end)
+    session = Store(out).manifest()["sessions"][-1]  # its end is recorded, so sessions add up to a wall time
+    assert session["how"] == "SIGTERM" and session["runs_stored"] == len(Store(out).read())
+    assert 0 < session["wall_s"] <= seconds + 60 and session["ended"] >= session["started"]
 
 
 LONG_CHUNKS = """

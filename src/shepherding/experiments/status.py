@@ -55,6 +55,15 @@ def store_status(folder: str | Path) -> str:
     fmt = int(manifest.get("format", 1))
     if fmt < FORMAT:
         lines.append(f"  store format {fmt} (run identity v1): readable; a sweep cannot resume it (use a new folder)")
+    sessions = manifest.get("sessions", [])
+    timed = [x for x in sessions if "wall_s" in x]
+    if timed:
+        untimed = len(sessions) - len(timed) - (1 if holder is not None else 0)
+        note = f" ({untimed} more without an end record: older versions, or killed)" if untimed > 0 else ""
+        lines.append(
+            f"  sweeping time: {eta_text(sum(float(x['wall_s']) for x in timed))} over {len(timed)} session(s) "
+            f"that recorded their end{note}"
+        )
     dirty = "+changes" if manifest.get("git_dirty") else ""
     lines.append(
         f"  created {manifest.get('created')}, {len(manifest.get('sessions', []))} session(s), "

@@ -449,6 +449,17 @@ class Store:
         self._write_json(self.manifest_path, manifest)
         return manifest
 
+    def end_session(self, how: str, runs: int, errors: int, wall_s: float) -> None:
+        """Record how this process's writing session ended (``finished``, ``SIGINT``, ``SIGTERM``,
+        ``interrupted``), the runs it stored and its wall time, in its entry of the manifest. Needs the lock."""
+        self._require_lock()
+        manifest = self.manifest()
+        mine = [s for s in manifest.get("sessions", []) if s.get("pid") == os.getpid() and "ended" not in s]
+        if not mine:
+            return
+        mine[-1].update({"ended": now(), "how": how, "runs_stored": runs, "errors": errors, "wall_s": round(wall_s, 1)})
+        self._write_json(self.manifest_path, manifest)
+
     @contextlib.contextmanager
     def locked(self) -> Iterator[Store]:
         """Hold the store's lock (creating the folder) for the ``with`` block; StoreLocked if another holds it."""

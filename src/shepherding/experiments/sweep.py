@@ -23,7 +23,7 @@ from typing import Any
 
 from shepherding.experiments.interrupt import SignalGuard, Stop, SweepInterrupted, children_ignore_sigint, signal_name
 from shepherding.experiments.spec import ExperimentSpec, RunSpec
-from shepherding.experiments.store import Store
+from shepherding.experiments.store import Store, StoreError
 
 
 @dataclass
@@ -206,11 +206,15 @@ def run_sweep(
     guard = SignalGuard()
     counter = _Counter(progress, store, guard)
     todo: list[RunSpec] = runs
+    began = time.perf_counter()
+    opened = False
+    ended = "interrupted"
     with store.locked(), guard:
         try:
             session = {"executor": executor, "workers": workers, "pid": os.getpid()}
             with guard.critical():  # the manifest is never left half-written by a signal
                 store.open(spec.to_dict(), plan, session, scale)
+                opened = True
                 store.clean_temporaries()
             scan = store.scan(plan)  # again: another writer may have stored runs before we took the lock
             with guard.critical():
@@ -231,7 +235,9 @@ def run_sweep(
                     _run_local(spec.name, chunks, workers, retries, counter)
                 else:
                     _run_dask(spec.name, chunks, workers, retries, counter, dask)
+            ended = "finished"
         except Stop as stop:
+            ended = signal_name(stop.signum)
             if todo is runs:  # stopped before the store was read: count what it holds
                 stored = len(store.scan(plan).run_ids) if store.exists() else 0
             else:
@@ -241,6 +247,10 @@ def run_sweep(
                 f"({counter.runs} this session); run the same command again to resume",
                 stop.signum,
             ) from None
+        finally:
+            if opened:  # the session's end in the manifest, so a sweep's sessions add up to its wall time
+                with guard.critical(), contextlib.suppress(StoreError):
+                    store.end_session(ended, counter.runs, counter.errors, time.perf_counter() - began)
     return SweepSummary(
         len(runs), len(runs) - len(todo), counter.runs, counter.errors, time.perf_counter() - start, store
     )

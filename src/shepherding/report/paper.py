@@ -42,6 +42,7 @@ TABLE4_NOTE = (
     "last occurrence = the largest density that meets it. '-' = none does; '>D' = even the largest tested density "
     "D does (the paper's '>10%'). Success rates pooled over the pattern set.</p>"
 )
+VERDICT = {True: "holds", False: "does not hold", None: "cannot be checked"}
 TARGET_LABEL = {"sr100": "SR = 100%", "sr90": "SR >= 90%", "sr50": "SR >= 50%", "sr_gt0": "SR > 0"}
 
 
@@ -149,6 +150,17 @@ def _write_report(folder: Path, target: Path, replays: bool, progress: Callable[
             {
                 "experiments": sorted(stores),
                 "claims": claim_counts(claims),
+                "claims_checked": [
+                    {
+                        "experiment": c.experiment,
+                        "claim": c.claim,
+                        "reading": c.reading,
+                        "verdict": VERDICT[c.holds if c.holds in (True, False) else None],
+                        "evidence": c.evidence,
+                    }
+                    for c in claims.itertuples()
+                ],
+                "runs": {name: len(df) for name, df in runs.items()},
                 "figures": sorted(rep.figures),
                 "tables": sorted(rep.tables),
             },
