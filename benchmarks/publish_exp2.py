@@ -193,7 +193,8 @@ def main(argv: list[str] | None = None) -> int:
             claims_markdown(summary),
             "Figs. 8, 9a and 9c: " + ", ".join(f"[{n}](docs/images/{f})" for n, f in FIGURES.items()) + ". "
             "The CSV tables and `summary.json` are in [docs/paper-scale/](docs/paper-scale/); the store is "
-            "`docs/paper-scale/exp2` (rebuild the whole report in seconds with `shepherding report docs/paper-scale --out exp2-report`).",
+            "`docs/paper-scale/exp2` (rebuild the whole report in seconds with "
+            "`shepherding report docs/paper-scale --out exp2-report`).",
         ]
     )
     page = "# Exp 2 at paper scale\n\n" + body.replace("](docs/", "](../") + "\n\n"
