@@ -7,6 +7,7 @@ import json
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import matplotlib.image as mpimg
 import numpy as np
@@ -14,6 +15,7 @@ import pandas as pd
 import pytest
 
 from shepherding.experiments.definitions import experiment, with_settings
+from shepherding.experiments.store import Store
 from shepherding.experiments.sweep import run_sweep
 
 FIGURES = ["fig5a", "fig5b", "table3_fits", "fig6a", "fig6b", "fig6c", "fig7", "fig8", "fig9a", "fig9c"]
@@ -205,3 +207,39 @@ def test_fig9a_draws_fits_only_where_they_are_completion_times():
     assert np.nanmin(y) >= 0 and np.isnan(y[x < 1000 / 950]).all() and np.isfinite(y[x > 1.1]).all()
     assert x.min() >= 0 and x.max() <= 4
     assert ax.get_ylim()[0] == 0 and ax.get_ylim()[1] == pytest.approx(1.05 * 2000)
+
+
+def test_publish_exp2_writes_the_docs_and_the_readme_section(reproduced, tmp_path, monkeypatch):
+    """benchmarks/publish_exp2.py on a small Exp 2 store: a compacted copy, the summary, tables, figures, and the
+    README's section between its markers (rewritten, the rest of the README untouched)."""
+    out, _ = reproduced
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parent.parent / "benchmarks"))
+    import publish_exp2
+
+    readme = tmp_path / "README.md"
+    readme.write_text(f"before\n{publish_exp2.BEGIN}\nstale\n{publish_exp2.END}\nafter\n")
+    docs, images = tmp_path / "docs", tmp_path / "images"
+    args = ["--store", str(out / "exp2"), "--docs", str(docs), "--images", str(images), "--readme", str(readme)]
+    assert publish_exp2.main([*args, "--wall", "measured: 1 s"]) == 0
+    copy, original = Store(docs / "exp2"), Store(out / "exp2")
+    assert len(copy.shards()) == 1 and not (docs / "exp2" / "_lock").exists()
+    key = ["run_id", "steps", "success", "fraction_in_goal"]
+    pd.testing.assert_frame_equal(
+        copy.read()[key].sort_values("run_id").reset_index(drop=True),
+        original.read()[key].sort_values("run_id").reset_index(drop=True),
+    )
+    summary = json.loads((docs / "summary.json").read_text())
+    assert summary["runs"] == {"exp2": len(original.read())} and summary["report_seconds"] > 0
+    assert (docs / "tables" / "exp2_table4.csv").exists() and (docs / "tables" / "claims.csv").exists()
+    for name in ("exp2-fig8.png", "exp2-fig9a.png", "exp2-fig9c.png"):
+        assert (images / name).stat().st_size > 1000
+    text = readme.read_text()
+    assert text.startswith("before\n") and text.endswith("\nafter\n") and "stale" not in text
+    section = text.split(publish_exp2.BEGIN)[1].split(publish_exp2.END)[0]
+    assert "Table 4, first crossing" in section and "Table 4, last occurrence" in section
+    assert "Phase transition (P1)" in section and "claims at paper scale" in section and "measured: 1 s" in section
+    rows = [line for line in section.splitlines() if line.startswith(f"| {DOGS[0]} |")]
+    assert len(rows) == 3  # Table 4 twice, the phase transition once
+    assert (docs / "README.md").read_text().startswith("# Exp 2 at paper scale")
+    assert publish_exp2.main(args) == 0  # again, in place: the store is already there and compacted
+    assert len(Store(docs / "exp2").shards()) == 1
