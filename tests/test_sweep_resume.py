@@ -425,3 +425,21 @@ def test_run_spec_from_store_resimulates_the_stored_run(tmp_path):
     assert again["steps"] == row.steps and again["success"] == row.success
     with pytest.raises(StoreError, match="no run"):
         store.run_spec("zzzz")
+
+
+def test_a_chunk_stored_twice_is_counted_once(tmp_path):
+    """A signal right after a chunk's shard is written, before the chunk is marked done, makes the clean-up store
+    it again: nothing is written twice, and the runs are counted once (the message says how many are stored)."""
+    from shepherding.experiments.interrupt import SignalGuard
+    from shepherding.experiments.spec import ExperimentSpec
+    from shepherding.experiments.sweep import _Counter, run_chunk
+
+    spec = ExperimentSpec(name="twice", base={"n_sheep": 5, "max_steps": 20}, replicates=3)
+    rows = run_chunk(spec.name, list(spec.runs()))
+    store = Store(tmp_path / "store")
+    seen = []
+    with store.locked():
+        counter = _Counter(lambda runs, errors: seen.append(runs), store, SignalGuard())
+        counter.stored(rows)
+        counter.stored(rows)
+    assert counter.runs == 3 and seen == [3] and len(store.shards()) == 1

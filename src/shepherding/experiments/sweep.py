@@ -268,10 +268,13 @@ class _Counter:
 
     def stored(self, rows: list[dict[str, Any]]) -> None:
         with self.guard.critical():
-            self.store.write_shard(rows)
-            self.runs += len(rows)
-            self.errors += sum(r["error"] is not None for r in rows)
-        if self.progress:
+            # a chunk already stored (a signal right after its write, then the clean-up stores what finished)
+            # writes nothing and counts nothing: the count is of runs stored, never of runs seen twice
+            written = self.store.write_shard(rows) is not None
+            if written:
+                self.runs += len(rows)
+                self.errors += sum(r["error"] is not None for r in rows)
+        if written and self.progress:
             self.progress(self.runs, self.errors)
 
 
