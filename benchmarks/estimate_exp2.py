@@ -2,8 +2,16 @@
 
     python benchmarks/estimate_exp2.py [--sample 900] [--workers 2] [--seed 1] [--against REV] [--chunks 6]
 
-Draws runs uniformly at random from the full design (every condition equally likely), times each on one core,
-and projects the total as (mean run cost) x 91,800 / cores, with a bootstrap 90% interval.
+Draws runs uniformly at random from the full design (every condition equally likely) and projects the total two
+ways:
+
+- one run at a time: each run timed alone on one core, the total as (mean run cost) x 91,800 / cores, with a
+  bootstrap 90% interval;
+- as a sweep runs it (the headline): the same sample through the sweep's own runner (``--workers`` worker
+  processes at once, chunks, shards into a temporary store), its wall time x 91,800 / sample. On this project's
+  2-core machine two workers at once run each run about 16% slower than one alone (shared caches, memory and
+  clock), so the first projection is optimistic by that much. The workers' start (spawning processes, loading
+  the kernels), which a sweep pays once, is timed apart on one-step runs and taken off. ``--no-sweep`` skips this one.
 
 ``--against REV`` times the same sample in this tree and in commit REV (checked out in a temporary worktree,
 ``benchmarks/compare.py``), in fresh processes that take turns chunk by chunk (before, after, before, ...),
@@ -14,6 +22,7 @@ same runs to the same ends: the script checks that every run's steps and success
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import random
 import sys
@@ -82,7 +91,7 @@ def against(rev: str, args: argparse.Namespace, total_runs: int, n: int) -> None
     print(f"before ({commit}): {eb:.2f} h (90% interval {lb:.2f}-{hb:.2f} h), {cb.sum():.1f} CPU-seconds")
     print(f"after (this tree): {ea:.2f} h (90% interval {la:.2f}-{ha:.2f} h), {ca.sum():.1f} CPU-seconds")
     print(f"speed-up before / after: {cb.sum() / ca.sum():.3f}x  (Exp 2 ({args.scale}) on {args.workers} cores, "
-          f"kernel time only; a sweep adds ~4%)")  # fmt: skip
+          "one run at a time; without --against the script also measures the sample as a sweep runs it)")  # fmt: skip
 
 
 def main() -> None:
@@ -93,6 +102,7 @@ def main() -> None:
     ap.add_argument("--scale", default="paper", choices=["quick", "paper"])
     ap.add_argument("--against", metavar="REV", default=None, help="also time commit REV on the same sample")
     ap.add_argument("--chunks", type=int, default=6, help="turns per tree with --against")
+    ap.add_argument("--no-sweep", action="store_true", help="skip the measurement through the sweep's runner")
     args = ap.parse_args()
     if args.sample < 1 or args.workers < 1 or args.chunks < 1:
         ap.error("--sample, --workers and --chunks must be >= 1")
@@ -117,8 +127,42 @@ def main() -> None:
     steps_a = np.array(steps, dtype=float)
     print(f"sample: {len(sample)} of {len(runs)} runs, {wall:.1f} core-seconds; success {np.mean(success):.0%}, "
           f"mean steps {steps_a.mean():.0f}, capped {np.mean(steps_a == 8000):.0%}")  # fmt: skip
-    print(f"Exp 2 ({args.scale}) projected: {est:.2f} h (90% interval {lo:.2f}-{hi:.2f} h) "
-          f"on {args.workers} cores, kernel time only (a sweep adds ~4%)")  # fmt: skip
+    print(f"one run at a time: {est:.2f} h (90% interval {lo:.2f}-{hi:.2f} h) = the runs' cost on one core "
+          f"/ {args.workers} cores")  # fmt: skip
+    if args.no_sweep:
+        return
+    swept, n_chunks = sweep_wall(sample, args.workers)
+    print(f"as a sweep runs it: {swept * len(runs) / len(sample) / 3600:.2f} h = {swept:.1f} s of wall for the "
+          f"sample through the sweep's runner ({args.workers} worker processes at once, {n_chunks} chunks) "
+          f"x {len(runs)} / {len(sample)}")  # fmt: skip
+    print(
+        f"Exp 2 ({args.scale}) projected on {args.workers} cores: {swept * len(runs) / len(sample) / 3600:.2f} h "
+        f"(two workers at once run {swept * args.workers / wall:.2f}x slower per run than one alone)"
+    )
+
+
+def sweep_wall(sample, workers: int) -> tuple[float, int]:
+    """Wall seconds to run ``sample`` as ``shepherding sweep`` does (its local runner: worker processes, chunks,
+    shards into a temporary store), and the number of chunks. Chunks of 10 runs, so that the last chunk's tail
+    (the workers idle while one finishes) is a small part of the sample's time."""
+    from shepherding.experiments.interrupt import SignalGuard
+    from shepherding.experiments.store import Store
+    from shepherding.experiments.sweep import _Counter, _run_local, make_chunks
+
+    def timed(chunks) -> float:
+        with tempfile.TemporaryDirectory(prefix="shepherding-estimate-") as tmp:
+            store = Store(tmp)
+            guard = SignalGuard()
+            with store.locked(), guard:
+                counter = _Counter(None, store, guard)
+                t = time.perf_counter()
+                _run_local("exp2", chunks, workers, 1, counter)
+                return time.perf_counter() - t
+
+    # the worker processes' start (a sweep pays it once, not once per 900 runs): one-step runs, timed apart
+    start = timed([[dataclasses.replace(r, scenario=r.scenario.replace(max_steps=1))] for r in sample[:workers]])
+    chunks = make_chunks(sample, workers, 10)
+    return max(timed(chunks) - start, 0.0), len(chunks)
 
 
 if __name__ == "__main__":
