@@ -143,8 +143,9 @@ def main() -> None:
 
 def sweep_wall(sample, workers: int) -> tuple[float, int]:
     """Wall seconds to run ``sample`` as ``shepherding sweep`` does (its local runner: worker processes, chunks,
-    shards into a temporary store), and the number of chunks. Chunks of 10 runs, so that the last chunk's tail
-    (the workers idle while one finishes) is a small part of the sample's time."""
+    shards into a temporary store), and the number of chunks. Chunks hold at most 10 runs, and only runs of one
+    shape (N, M, obstacle count) share one, so a random sample makes chunks of 1-3 runs: one kernel call each,
+    about 0.35 ms of call overhead per run (under 1% of its cost), and a short tail at the end."""
     from shepherding.experiments.interrupt import SignalGuard
     from shepherding.experiments.store import Store
     from shepherding.experiments.sweep import _Counter, _run_local, make_chunks
