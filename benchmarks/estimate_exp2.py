@@ -9,7 +9,7 @@ ways:
   bootstrap 90% interval;
 - as a sweep runs it (the headline): the same sample through the sweep's own runner (``--workers`` worker
   processes at once, chunks, shards into a temporary store), its wall time x 91,800 / sample. On this project's
-  2-core machine two workers at once run each run about 16% slower than one alone (shared caches, memory and
+  2-core machine two workers at once run each run 8-16% slower than one alone (shared caches, memory and
   clock), so the first projection is optimistic by that much. The workers' start (spawning processes, loading
   the kernels), which a sweep pays once, is timed apart on one-step runs and taken off. ``--no-sweep`` skips this one.
 
@@ -132,11 +132,11 @@ def main() -> None:
     if args.no_sweep:
         return
     swept, n_chunks = sweep_wall(sample, args.workers)
-    print(f"as a sweep runs it: {swept * len(runs) / len(sample) / 3600:.2f} h = {swept:.1f} s of wall for the "
-          f"sample through the sweep's runner ({args.workers} worker processes at once, {n_chunks} chunks) "
-          f"x {len(runs)} / {len(sample)}")  # fmt: skip
+    hours = swept * len(runs) / len(sample) / 3600
+    print(f"as a sweep runs it: {hours:.2f} h = {swept:.1f} s of wall for the sample through the sweep's runner "
+          f"({args.workers} worker processes at once, {n_chunks} chunks) x {len(runs)} / {len(sample)}")  # fmt: skip
     print(
-        f"Exp 2 ({args.scale}) projected on {args.workers} cores: {swept * len(runs) / len(sample) / 3600:.2f} h "
+        f"Exp 2 ({args.scale}) projected on {args.workers} cores: {hours:.2f} h "
         f"(two workers at once run {swept * args.workers / wall:.2f}x slower per run than one alone)"
     )
 

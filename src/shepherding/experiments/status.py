@@ -66,7 +66,7 @@ def store_status(folder: str | Path) -> str:
         )
     dirty = "+changes" if manifest.get("git_dirty") else ""
     lines.append(
-        f"  created {manifest.get('created')}, {len(manifest.get('sessions', []))} session(s), "
+        f"  created {manifest.get('created')}, {len(sessions)} session(s), "
         f"version {manifest.get('package_version')}, commit {str(manifest.get('git_commit'))[:10]}{dirty}"
     )
     return "\n".join(lines)

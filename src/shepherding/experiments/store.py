@@ -685,9 +685,9 @@ class Store:
         scan = self.scan()
         if scan.problems:
             raise StoreCorrupt(self.problem_text(scan.problems), scan.problems)
-        before = sum(p.stat().st_size for p in scan.shards)
         if not scan.shards:
             return Compaction(0, 0, 0, 0, 0)
+        before = sum(p.stat().st_size for p in scan.shards)
         table = scan.table.sort_by("run_id")
         parts = [table.slice(i, rows_per_shard) for i in range(0, len(table), rows_per_shard)]
         new = {shard_name(t.column("run_id").to_pylist()): t for t in parts}
@@ -719,10 +719,10 @@ class Store:
         """Whether every new shard of the journal is in place (a shard is whole or absent: renamed when done)."""
         return all((self.folder / n).is_file() for n in journal["new"])
 
-    def _superseded(self) -> frozenset[str]:
-        """The entries a reader skips while a compaction's journal stands: the old shards once every new one is
-        in place, else the new ones written so far."""
-        journal = self._journal()
+    def _superseded(self, journal: dict[str, list[str]] | None = None) -> frozenset[str]:
+        """The entries a reader skips while a compaction's journal stands (read here unless given): the old shards
+        once every new one is in place, else the new ones written so far."""
+        journal = journal if journal is not None else self._journal()
         if journal is None:
             return frozenset()
         keep = set(journal["new"]) & set(journal["old"])
@@ -736,7 +736,7 @@ class Store:
         journal = self._journal()
         if journal is None:
             return
-        for name in self._superseded():
+        for name in self._superseded(journal):
             with contextlib.suppress(FileNotFoundError):
                 (self.folder / name).unlink()
         _fsync_dir(self.folder)
