@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 
 from shepherding import ArenaParams, DispersionParams, DogParams, SheepParams, StrombomParams, Switches
+from shepherding.init.families import InstanceParams
 from shepherding.profiles import PROFILES, PURPOSE
 from shepherding.scenario import Scenario
 
@@ -25,8 +26,10 @@ LINES = DOC.splitlines()
 
 SWITCH_NAMES = [f.name for f in dataclasses.fields(Switches)]
 # The classes whose fields the parameter tables document (the switches have their own sections).
-PARAM_CLASSES = {cls.__name__: cls for cls in (SheepParams, DogParams, StrombomParams, ArenaParams, DispersionParams)}
-SCENARIO_GROUPS = {"sheep", "dog", "strombom", "arena", "dispersion", "switches"}
+PARAM_CLASSES = {
+    cls.__name__: cls for cls in (SheepParams, DogParams, StrombomParams, ArenaParams, DispersionParams, InstanceParams)
+}
+SCENARIO_GROUPS = {"sheep", "dog", "strombom", "arena", "dispersion", "switches", "instance"}
 
 ANCHOR = re.compile(r'^<a id="([^"]+)"></a>$')
 PARAM_HEADER = "| symbol | meaning | field | default |"
@@ -174,7 +177,8 @@ def test_every_in_page_link_resolves():
 def test_sections_the_readme_and_code_cite_exist():
     required = {"contents", "sheep-forces", "single-dog", "circular-path", "multi-dog", "formation", "obstacles",
                 "strombom", "strombom-authors-code", "patterns", "metrics", "experiments", "profiles", "parameters",
-                "switches", "environment", "termination", "update-order"}  # fmt: skip
+                "switches", "environment", "termination", "update-order", "instance-families",
+                "parameters-instance"}  # fmt: skip
     assert required <= set(anchors()), sorted(required - set(anchors()))
 
 

@@ -11,6 +11,7 @@ from typing import Any
 from shepherding import registry
 from shepherding.engine.contract import Strategy, StrategyError
 from shepherding.init.dogs import DOG_STARTS
+from shepherding.init.families import InstanceParams, check_instance, obstacle_total, resolve_goal
 from shepherding.init.obstacles import obstacle_count
 from shepherding.init.patterns import pattern_cells
 from shepherding.limits import MAX_DOGS, MAX_LENGTH, MAX_SHEEP, MAX_STEPS
@@ -53,6 +54,9 @@ class Scenario:
         strategy_params: the strategy's parameters: None (its defaults), a dict of field values or an instance
             of its parameter class. The built-in strategies take theirs from ``dog``/``strombom`` and the
             switches, and no ``strategy_params``.
+        instance: the instance family (docs/instances.md): obstacle layout, sheep start and goal; the defaults are
+            the paper's. Under ``instance.goal="bearing"`` the arena's goal fields are derived from it (any given
+            ``arena.goal_x/goal_y`` are overwritten). Refused under ``switches.init_stream="shared"``.
     """
 
     model: str = "elfiqi"
@@ -72,6 +76,7 @@ class Scenario:
     profile: str = DEFAULT_PROFILE
     strategy: str = "auto"
     strategy_params: Any = None
+    instance: InstanceParams = field(default_factory=InstanceParams)
 
     def __post_init__(self) -> None:
         check_profile(self.profile)
@@ -105,10 +110,26 @@ class Scenario:
             "arena": ArenaParams,
             "dispersion": DispersionParams,
             "switches": Switches,
+            "instance": InstanceParams,
         }
         for name, kind in kinds.items():
             if not isinstance(getattr(self, name), kind):
                 raise ValueError(f"{name} must be a {kind.__name__}, got {type(getattr(self, name)).__name__}")
+        self._check_instance()
+
+    def _check_instance(self) -> None:
+        if self.switches.init_stream == "shared" and not self.instance.is_default:
+            # the shared stream replays the authors' code's draw order, which knows only the paper's instances
+            default = InstanceParams()
+            name = next(f.name for f in dataclasses.fields(default)
+                        if getattr(self.instance, f.name) != getattr(default, f.name))  # fmt: skip
+            raise ValueError(
+                f"instance.{name}={getattr(self.instance, name)!r} is not available under switches.init_stream="
+                f"'shared' (the authors' start order knows only the paper's instances); use init_stream="
+                f"'independent', or instance.{name}={getattr(default, name)!r}"
+            )
+        check_instance(self.instance, self.arena, self.sheep.avoidance_range)
+        object.__setattr__(self, "arena", resolve_goal(self.instance, self.arena))
 
     def _check_strategy(self) -> None:
         if isinstance(self.strategy, Strategy):
@@ -141,8 +162,14 @@ class Scenario:
         return flock_radius(self.n_sheep, self.sheep.avoidance_range)
 
     @property
-    def n_obstacles(self) -> int:
+    def n_density_obstacles(self) -> int:
+        """Obstacles the density asks for (placed uniformly, or in clusters under ``instance.obstacles``)."""
         return obstacle_count(self.density, self.switches.obstacle_density_reading, self.arena)
+
+    @property
+    def n_obstacles(self) -> int:
+        """K: every obstacle of a run (under ``instance.obstacles="wall"``, the density's plus the wall's)."""
+        return obstacle_total(self.instance, self.n_density_obstacles, self.arena)
 
     @property
     def cells(self) -> tuple[int, ...]:
@@ -207,6 +234,13 @@ class Scenario:
             flat["strategy_params"] = None  # the old strategy's parameters do not carry over
         if "model" in flat and "strategy" not in flat and self.strategy_is_native:
             flat["strategy"] = "auto"  # the new model's own dogs
+        goal_given = "arena" in flat or bool({"goal_x", "goal_y"} & set(nested.get("arena", {})))
+        if self.instance.goal == "bearing" and not goal_given:
+            # leaving goal="bearing": the arena's goal was derived, so it goes back to the arena's default
+            goal = nested.get("instance", {}).get("goal", getattr(flat.get("instance"), "goal", "bearing"))
+            if goal != "bearing":
+                base = ArenaParams()
+                nested.setdefault("arena", {}).update(goal_x=base.goal_x, goal_y=base.goal_y)
         known_fields = {f.name for f in dataclasses.fields(self)}
         for key in flat:
             if key not in known_fields:

@@ -20,8 +20,9 @@ import numpy as np
 from shepherding.engine.contract import StrategyError
 from shepherding.engine.rng import SharedStream, seed_states
 from shepherding.init.dogs import dog_positions, dog_positions_shared
-from shepherding.init.obstacles import obstacle_positions, obstacle_positions_shared
-from shepherding.init.patterns import sheep_positions, sheep_positions_shared
+from shepherding.init.families import obstacle_layout, start_positions
+from shepherding.init.obstacles import obstacle_positions_shared
+from shepherding.init.patterns import sheep_positions_shared
 from shepherding.kernels import pack, prepare, prepare_all
 from shepherding.limits import (
     MAX_SEED,
@@ -63,9 +64,11 @@ def initial_state(scenario: Scenario, seed: int) -> tuple[np.ndarray, np.ndarray
             shared.reader(), scenario.n_obstacles, sw.obstacle_lattice, scenario.arena
         )
         return sheep, dogs, obstacles, dyn, disp
-    sheep = sheep_positions(gen, scenario.n_sheep, scenario.cells, scenario.arena)
+    # Sheep, dogs, obstacles from one stream in turn; the default instance is the paper's, draw for draw.
+    inst = scenario.instance
+    sheep = start_positions(gen, scenario.n_sheep, scenario.cells, inst, scenario.arena)
     dogs = dog_positions(gen, scenario.n_dogs, scenario.dog_start, scenario.arena)
-    obstacles = obstacle_positions(gen, scenario.n_obstacles, sw.obstacle_lattice, scenario.arena)
+    obstacles = obstacle_layout(gen, scenario.n_density_obstacles, sw.obstacle_lattice, inst, scenario.arena)
     return sheep, dogs, obstacles, dyn, disp
 
 

@@ -194,10 +194,14 @@ def build(settings: Mapping[str, Any]) -> Scenario:
 def canonical_params(scenario: Scenario, normalise: bool = True) -> str:
     """Every parameter of a scenario as canonical JSON (the input of a run's identity). ``normalise`` writes
     each number as its field's type (``speed_ratio`` 2 as 2.0, ``n_sheep`` 100.0 as 100), so equal values hash
-    alike."""
+    alike. An ``instance.*`` parameter at its default is left out, so runs of the paper's instances keep the IDs
+    they had before instance families (docs/instances.md) existed; any other value is part of the identity."""
     values = scenario.to_dict()
     for key in STRATEGY_KEYS:  # the strategy names the run, not its simulation: see strategy_identity
         values.pop(key)
+    for key, default in _INSTANCE_DEFAULTS.items():  # the paper's instance: the IDs runs had before families
+        if values.get(key) == default:
+            values.pop(key)
     if normalise:
         values = {k: _normal(v, _FIELD_TYPES.get(k)) for k, v in values.items()}
     return json.dumps(values, sort_keys=True, separators=(",", ":"), default=str)
@@ -236,6 +240,7 @@ def run_identity(
 
 
 _FIELD_TYPES = {k: type(v) for k, v in Scenario().to_dict().items()}
+_INSTANCE_DEFAULTS = {k: v for k, v in Scenario().to_dict().items() if k.startswith("instance.")}
 
 
 def _normal(value: Any, kind: type | None) -> Any:
