@@ -29,12 +29,14 @@ LAYERS: list[tuple[str, ...]] = [
     ("",),  # the package itself: ``from shepherding import Scenario, simulate``
     ("experiments",),
     ("analysis",),
+    ("instances",),  # the difficulty finder: adaptive sweeps along an axis
     ("report", "viz.palette", "viz.frames", "viz.replay", "viz.video", "viz"),
     ("envs",),  # the stepping core and the RL environments
+    ("suite",),  # suites of instances: the file, its build, evaluation and leaderboard report
     ("serve",),  # the live simulator on the stepping core
     ("reproduce",),
-    ("options",),  # the CLI's shared scenario options
-    ("viz.cli",),
+    ("options", "progress"),  # the CLI's shared scenario options and progress display
+    ("viz.cli", "instances.cli", "suite.cli"),
     ("cli", "__main__"),
 ]
 
