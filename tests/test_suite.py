@@ -253,8 +253,8 @@ def test_prediction_interval_matches_monte_carlo() -> None:
 class FakeEstimate:
     target: float
     value: float | None
-    low: float
-    high: float
+    low: float | None
+    high: float | None
     converged: bool
     bracketed: bool
 
@@ -264,9 +264,10 @@ def test_build_with_a_fake_find(tmp_path: Path, monkeypatch) -> None:
 
     def find_instances(base, axis, targets, lo, hi, **kw):
         calls.append((base, axis, tuple(targets), lo, hi, kw))
-        # target: (value, converged, bracketed)
-        values = {0.9: (1.234567, True, True), 0.5: (None, False, True), 0.1: (2.71828, True, False)}
-        estimates = [FakeEstimate(t, values[t][0], 1.0, 3.0, values[t][1], values[t][2]) for t in targets]
+        # target: (value, converged, bracketed); 0.5's interval is open (None), so it cannot be used
+        values = {0.9: (1.234567, True, True), 0.5: (2.0, False, True), 0.1: (2.71828, True, False)}
+        closed = {0.9: (1.0, 3.0), 0.5: (None, None), 0.1: (1.0, 3.0)}
+        estimates = [FakeEstimate(t, values[t][0], *closed[t], values[t][1], values[t][2]) for t in targets]
         return types.SimpleNamespace(estimates=estimates, n_runs=40)
 
     monkeypatch.setitem(sys.modules, "shepherding.instances", types.SimpleNamespace(find_instances=find_instances))
@@ -289,12 +290,12 @@ def test_build_with_a_fake_find(tmp_path: Path, monkeypatch) -> None:
     assert [t.name for t in suite.tasks] == ["ratio-easy", "dogs-easy"]
     assert suite.task("ratio-easy").value == 1.235  # 4 significant digits
     assert suite.task("dogs-easy").value == 1 and isinstance(suite.task("dogs-easy").value, int)  # an integer field
-    assert any("skipping medium" in line and "not converged" in line for line in lines)
+    assert any("skipping medium" in line and "no closed interval" in line for line in lines)
     assert any("skipping hard" in line and "not bracketed" in line for line in lines)
     assert len(suite.built["skipped"]) == 2
     loaded = load_suite(out / "fake-v1.toml")
     assert loaded == suite
-    store = Store(out / "measure" / "ratio").read(columns=["variant", "seed", "success"])
+    store = Store(out / "measure" / "ratio" / "easy").read(columns=["variant", "seed", "success"])
     assert len(store) == 6 and set(store.seed).isdisjoint(suite.evaluation_seeds("ratio-easy"))
     level = 1 - (1 - 0.9) / 2  # Bonferroni over the two tasks found
     for task in loaded.tasks:

@@ -274,7 +274,9 @@ def build_suite(
             settings = {**fam.base, fam.axis: value}
             check_settings(fam.name, tier, settings)
             found.append(_Found(fam, tier, target, value, settings))
-            _say(progress, f"{fam.name}: {tier} at {fam.axis} = {value!r} (found in [{est.low:.4g}, {est.high:.4g}])")
+            loose = "" if est.converged else f", wider than width {result.width:g}"
+            _say(progress, f"{fam.name}: {tier} at {fam.axis} = {value!r} (found in [{est.low:.4g}, {est.high:.4g}]"
+                           f"{loose})")  # fmt: skip
     if not found:
         raise SuiteError(f"{d.name}: no target was found in any family ({'; '.join(skipped)})")
     measured = _measure(d, found, out, workers, progress, run_sweep)
@@ -318,39 +320,45 @@ def _unusable(est: Any) -> str:
         return "find_instances gave no estimate"
     if not getattr(est, "bracketed", False):
         return "not bracketed by the axis range"
-    if not getattr(est, "converged", False):
-        return "not converged within max_runs"
+    low, high = getattr(est, "low", None), getattr(est, "high", None)
+    if not getattr(est, "converged", False) and not (_finite(low) and _finite(high)):
+        # an interval wider than the family's width is still an instance near its target (the build seeds
+        # measure where it really lies); an open one is not
+        return "no closed interval within max_runs"
     value = getattr(est, "value", None)
     if value is None or (isinstance(value, float) and not math.isfinite(value)):
         return "no value"
     return ""
 
 
+def _finite(v: Any) -> bool:
+    return isinstance(v, (int, float)) and math.isfinite(v)
+
+
 def _measure(
     d: Definition, found: Sequence[_Found], out: Path, workers: int | None, progress: Messages | None, run_sweep
 ) -> dict[str, tuple[int, float | None]]:
     """Each instance's reference successes and mean steps of its successful runs, on the build seeds (one
-    resumable store per family)."""
+    resumable store per task, ``measure/FAMILY/TIER``: a task found later adds a store, never changes one)."""
     from shepherding.experiments.store import Store
 
     results: dict[str, tuple[int, float | None]] = {}
     for fam in d.families:
         mine = [f for f in found if f.family is fam]
-        if not mine:
-            continue
-        spec = ExperimentSpec(
-            name=f"{d.name}/build",
-            description=f"suite {d.name} v{d.version}: the reference {d.reference} on the build seeds",
-            base={"strategy": d.reference},
-            variants=tuple((f.name, f.settings) for f in mine),
-            replicates=d.build_runs,
-        )
-        folder = out / "measure" / fam.name
-        _say(progress, f"{fam.name}: measuring {len(mine)} instances x {d.build_runs} build runs -> {folder}")
-        run_sweep(spec, folder, workers=workers)
-        df = Store(folder).read(columns=["variant", "success", "steps", "error"])
+        if mine:
+            _say(progress, f"{fam.name}: measuring {len(mine)} instances x {d.build_runs} build runs -> "
+                           f"{out / 'measure' / fam.name}")  # fmt: skip
         for f in mine:
-            g = df[df.variant == f.name]
+            spec = ExperimentSpec(
+                name=f"{d.name}/build",
+                description=f"suite {d.name} v{d.version}: the reference {d.reference} on the build seeds",
+                base={"strategy": d.reference},
+                variants=((f.name, f.settings),),
+                replicates=d.build_runs,
+            )
+            folder = out / "measure" / fam.name / f.tier
+            run_sweep(spec, folder, workers=workers)
+            g = Store(folder).read(columns=["variant", "success", "steps", "error"])
             errors = int(g.error.notna().sum())
             if errors:
                 first = g.error.dropna().iloc[0]

@@ -37,18 +37,29 @@ def build_command(name, definition, out, workers) -> None:
 
 @suite.command("run")
 @click.argument("suite_name", metavar="SUITE")
-@click.option("--strategy", "strategies", multiple=True, required=True,
+@click.option("--strategy", "strategies", multiple=True,
               help="A strategy to evaluate (a name or path/file.py:Name); repeatable.")  # fmt: skip
+@click.option("--policy", "policies", multiple=True, metavar="NAME=SOURCE",
+              help="A policy to evaluate: NAME=model.zip (Stable-Baselines3 PPO) or NAME=path/file.py:function "
+                   "(observations -> actions); repeatable (docs/suite.md#policies).")  # fmt: skip
+@click.option("--observation", type=click.Choice(["features", "positions", "grid"]), default="features",
+              show_default=True, help="The policies' observation kind (as trained).")  # fmt: skip
+@click.option("--action", type=click.Choice(["velocity", "target"]), default="velocity", show_default=True,
+              help="The policies' action kind (as trained).")  # fmt: skip
+@click.option("--action-repeat", type=click.IntRange(1, 1000), default=1, show_default=True,
+              help="Steps per policy decision (as trained).")  # fmt: skip
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="Output folder of the run.")
 @click.option("--workers", type=click.IntRange(min=1), default=None, help="Worker processes (default: all cores).")
 @click.option("--dask", default=None, metavar="local|tcp://HOST:PORT", help="Run the sweeps on Dask.")
-def run_command(suite_name, strategies, out, workers, dask) -> None:
+def run_command(suite_name, strategies, policies, observation, action, action_repeat, out, workers, dask) -> None:
     """Evaluate each strategy on every task of SUITE (a built-in name or a file), on the evaluation seeds; one
     resumable store per strategy under OUT."""
     from shepherding.progress import SweepProgress as _SweepProgress
+    from shepherding.suite.policies import parse_policy
     from shepherding.suite.run import plan_suite_run, run_suite
 
-    plan = plan_suite_run(suite_name, strategies, out)  # every check before anything is written
+    specs = [parse_policy(p, observation, action, action_repeat) for p in policies]
+    plan = plan_suite_run(suite_name, strategies, out, specs)  # every check before anything is written
     for line in plan.notes:
         print(line, file=sys.stderr)
 
@@ -63,7 +74,8 @@ def run_command(suite_name, strategies, out, workers, dask) -> None:
 
     run_suite(plan.suite, strategies, out, workers=workers, dask=dask, progress=_SweepProgress.current,
               on_start=_SweepProgress.start, on_strategy=announce, on_done=done, plan=plan)  # fmt: skip
-    print(f"{plan.suite.name} v{plan.suite.version}: {len(plan.strategies)} strategies evaluated in {out}; "
+    n = len(plan.strategies) + len(plan.policies)
+    print(f"{plan.suite.name} v{plan.suite.version}: {n} strategies and policies evaluated in {out}; "
           f"`shepherding suite report {out}` writes the leaderboard")  # fmt: skip
 
 

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from shepherding.analysis.summary import bootstrap_mean_interval, wilson_interval
+from shepherding.analysis.summary import condition_summary, wilson_interval
 from shepherding.report.html import esc, number, table
 
 REPLAY_STEPS = 1500  # a replay shows at most this many steps of its run (its first ones; the run is not changed)
@@ -66,6 +66,8 @@ def read_suite_run(folder: str | Path) -> SuiteRun:
             continue  # planned but not started: the page lists it without results
         df = store.read(columns=["variant", "seed", "success", "steps", "max_steps", "error"])
         df = df.rename(columns={"variant": "task"})
+        # a run that is an error (no outcome) counts as a failure at the cap, as every failure does
+        df["steps"] = df.steps.astype(float).fillna(df.max_steps.astype(float))
         df.insert(0, "strategy", entry["strategy"])
         df.insert(0, "slug", slug)
         frames.append(df)
@@ -89,6 +91,7 @@ def _strategy_entries(data: Any) -> dict[str, dict[str, Any]]:
         out[entry["slug"]] = {
             "strategy": entry.get("name") or entry["strategy"],  # the name shown and matched to the reference
             "load": entry["strategy"],  # what Scenario(strategy=...) takes: a name, or a plug-in's file:Name
+            "policy": entry.get("kind") == "policy",  # dogs moved by a model or a function (suite/policies.py)
             "description": entry.get("description", ""),
             "skipped": skipped,
         }
@@ -98,68 +101,39 @@ def _strategy_entries(data: Any) -> dict[str, dict[str, Any]]:
 # --- statistics ------------------------------------------------------------------------------------------------
 
 
+_COLUMNS = ["runs", "successes", "success_rate", "sr_lo", "sr_hi", "mean_steps", "mean_lo", "mean_hi"]
+
+
 def task_table(run: SuiteRun) -> pd.DataFrame:
     """One row per (task, strategy): runs, successes, success rate [Wilson 95%], mean steps [bootstrap 95%]
     (failures at the cap), mean steps of the successful runs, errors; skipped pairs have no row."""
-    rows = []
     tasks = {t.name: t for t in run.suite.tasks}
-    for (slug, task), g in run.runs.groupby(["slug", "task"], sort=False):
-        if task not in tasks:
-            continue
-        ok = g.success.to_numpy(dtype=bool)
-        steps = g.steps.to_numpy(dtype=float)
-        lo, hi = wilson_interval(int(ok.sum()), len(ok))
-        m_lo, m_hi = bootstrap_mean_interval(steps, n_boot=N_BOOT, seed=0)
-        rows.append(
-            {
-                "task": task,
-                "tier": tasks[task].tier,
-                "strategy": run.strategies[slug]["strategy"],
-                "slug": slug,
-                "runs": len(g),
-                "successes": int(ok.sum()),
-                "success_rate": float(ok.mean()),
-                "sr_lo": float(lo),
-                "sr_hi": float(hi),
-                "mean_steps": float(steps.mean()),
-                "mean_lo": m_lo,
-                "mean_hi": m_hi,
-                "mean_steps_success": float(steps[ok].mean()) if ok.any() else math.nan,
-                "errors": int(g.error.notna().sum()),
-            }
-        )
-    return pd.DataFrame(rows)
+    runs = run.runs[run.runs.task.isin(tasks)]
+    if runs.empty:
+        return pd.DataFrame(columns=["task", "tier", "strategy", "slug", *_COLUMNS, "mean_steps_success", "errors"])
+    df = condition_summary(runs, ["slug", "task"], n_boot=N_BOOT)
+    errors = runs.groupby(["slug", "task"]).error.count()
+    df["errors"] = [int(errors[(s, t)]) for s, t in zip(df.slug, df.task, strict=True)]
+    df["tier"] = df.task.map(lambda t: tasks[t].tier)
+    df["strategy"] = df.slug.map(lambda s: run.strategies[s]["strategy"])
+    order = {t: i for i, t in enumerate(tasks)}
+    df = df.sort_values("task", key=lambda c: c.map(order), kind="stable").reset_index(drop=True)
+    return df[["task", "tier", "strategy", "slug", *_COLUMNS, "mean_steps_success", "errors"]]
 
 
 def tier_table(run: SuiteRun) -> pd.DataFrame:
     """Per (tier, strategy): the runs of the tier's tasks pooled (Wilson and bootstrap intervals as per task)."""
     tiers = {t.name: t.tier for t in run.suite.tasks}
     runs = run.runs[run.runs.task.isin(tiers)].assign(tier=lambda d: d.task.map(tiers))
-    rows = []
-    for (tier, slug), g in runs.groupby(["tier", "slug"], sort=False):
-        ok = g.success.to_numpy(dtype=bool)
-        steps = g.steps.to_numpy(dtype=float)
-        lo, hi = wilson_interval(int(ok.sum()), len(ok))
-        m_lo, m_hi = bootstrap_mean_interval(steps, n_boot=N_BOOT, seed=0)
-        rows.append(
-            {
-                "tier": tier,
-                "strategy": run.strategies[slug]["strategy"],
-                "tasks": g.task.nunique(),
-                "runs": len(g),
-                "success_rate": float(ok.mean()),
-                "sr_lo": float(lo),
-                "sr_hi": float(hi),
-                "mean_steps": float(steps.mean()),
-                "mean_lo": m_lo,
-                "mean_hi": m_hi,
-            }
-        )
-    df = pd.DataFrame(rows)
-    if df.empty:
-        return df
+    if runs.empty:
+        return pd.DataFrame()
+    df = condition_summary(runs, ["tier", "slug"], n_boot=N_BOOT)
+    df["tasks"] = [runs[(runs.tier == t) & (runs.slug == s)].task.nunique() for t, s in zip(df.tier, df.slug,
+                                                                                        strict=True)]  # fmt: skip
+    df["strategy"] = df.slug.map(lambda s: run.strategies[s]["strategy"])
     order = {t: i for i, t in enumerate(_tiers(run))}
-    return df.sort_values(["tier", "strategy"], key=lambda s: s.map(order) if s.name == "tier" else s)
+    df = df.sort_values(["tier", "strategy"], key=lambda c: c.map(order) if c.name == "tier" else c)
+    return df[["tier", "strategy", "tasks", *_COLUMNS]].reset_index(drop=True)
 
 
 def _tiers(run: SuiteRun) -> list[str]:
@@ -360,7 +334,10 @@ def _replay_pick(run: SuiteRun, task: str) -> tuple[str, int] | None:
     if runs.empty:
         return None
     ref = runs[runs.strategy == run.suite.reference]
-    g = ref if len(ref) else runs[runs.slug == runs.slug.iloc[0]]
+    strategies = runs[~runs.slug.map(lambda slug: run.strategies[slug]["policy"])]  # a policy is not re-simulated
+    if ref.empty and strategies.empty:
+        return None
+    g = ref if len(ref) else strategies[strategies.slug == strategies.slug.iloc[0]]
     ok = g[g.success]
     if len(ok):
         ok = ok.sort_values(["steps", "seed"])
@@ -425,8 +402,9 @@ def _replays(run: SuiteRun, progress: Callable[[str], None] | None) -> str:
         return "<p>No runs stored yet: no replays.</p>"
     first = buttons[0].split('data-index="')[1].split('"')[0]
     return (
-        "<p>One run per task: the reference's run whose completion time is the median of its successful runs (its "
-        f"first run if none succeeded), shown for at most {REPLAY_STEPS} steps. Each replay is embedded in this page; "
+        "<p>One run per task: the reference's run (else the first strategy's; policies' runs are not replayed) whose "
+        "completion time is the median of its successful runs (its first run if none succeeded), shown for at most "
+        f"{REPLAY_STEPS} steps. Each replay is embedded in this page; "
         "a button opens it in the frame below.</p>"
         f'<div class="replays">{" ".join(buttons)}</div><p id="replay-caption" class="note"></p>'
         '<iframe id="replay-frame" title="replay"></iframe>'

@@ -61,6 +61,7 @@ class SuitePlan:
     out: Path
     strategies: tuple[StrategyPlan, ...]
     existing: dict[str, dict[str, Any]] = field(default_factory=dict)  # entries of an earlier run into out
+    policies: tuple[Any, ...] = ()  # suite.policies.PolicyPlan: dogs moved by a model or a function
 
     @property
     def notes(self) -> list[str]:
@@ -79,22 +80,26 @@ class SuitePlan:
 @dataclass(frozen=True)
 class SuiteRunSummary:
     plan: SuitePlan
-    sweeps: dict[str, Any]  # slug -> SweepSummary
+    sweeps: dict[str, Any]  # slug -> SweepSummary (a policy's: PolicySummary)
 
 
 def _slug(name: str) -> str:
     return re.sub(r"[^a-z0-9._-]+", "-", name.lower()).strip("-._") or "strategy"
 
 
-def plan_suite_run(suite: Suite | str | Path, strategies: Sequence[str], out: str | Path) -> SuitePlan:
-    """Check everything a suite run needs, writing nothing; SuiteError (one line) on the first problem."""
+def plan_suite_run(
+    suite: Suite | str | Path, strategies: Sequence[str], out: str | Path, policies: Sequence[Any] = ()
+) -> SuitePlan:
+    """Check everything a suite run needs, writing nothing; SuiteError (one line) on the first problem.
+    ``policies`` are :class:`~shepherding.suite.policies.PolicySpec` (or ``NAME=SOURCE`` texts)."""
     from shepherding import registry
     from shepherding.experiments.store import Store, StoreError
+    from shepherding.suite.policies import PolicySpec, parse_policy, plan_policy
 
     suite = suite if isinstance(suite, Suite) else load_suite(suite)
     out = Path(out)
-    if not strategies:
-        raise SuiteError("name at least one strategy (--strategy NAME)")
+    if not strategies and not policies:
+        raise SuiteError("name at least one strategy (--strategy NAME) or policy (--policy NAME=SOURCE)")
     existing = _existing(suite, out)
     taken = {slug: e.get("identity") for slug, e in existing.items()}
     plans: list[StrategyPlan] = []
@@ -130,7 +135,24 @@ def plan_suite_run(suite: Suite | str | Path, strategies: Sequence[str], out: st
                 raise SuiteError(str(e)) from None
         plans.append(StrategyPlan(slug, ref, given, dogs.name, dogs.description, identity, tuple(runnable),
                                   tuple(skipped), spec))  # fmt: skip
-    return SuitePlan(suite, out, tuple(plans), existing)
+    policy_plans: list[Any] = []
+    for given in policies:
+        policy = given if isinstance(given, PolicySpec) else parse_policy(given)
+        if any(p.name == policy.name for p in [*plans, *policy_plans]):
+            raise SuiteError(f"--policy {policy.name}: that name is taken by another strategy or policy of this run")
+        slug = _slug(policy.name)
+        identity = policy.identity()
+        n = 1
+        while (slug in taken and taken[slug] != identity) or any(p.slug == slug for p in [*plans, *policy_plans]):
+            n += 1
+            slug = f"{_slug(policy.name)}-{n}"
+        planned = plan_policy(suite, policy, slug)
+        try:
+            Store(out / slug).check(planned.spec.to_dict(), [r.run_id for r in planned.spec.runs()])
+        except StoreError as e:
+            raise SuiteError(str(e)) from None
+        policy_plans.append(planned)
+    return SuitePlan(suite, out, tuple(plans), existing, tuple(policy_plans))
 
 
 def _existing(suite: Suite, out: Path) -> dict[str, dict[str, Any]]:
@@ -168,7 +190,7 @@ def _write_index(plan: SuitePlan) -> None:
     if not (plan.out / SUITE_FILE).is_file():
         write_atomic(plan.out / SUITE_FILE, plan.suite.to_toml())
     entries = dict(plan.existing)
-    entries.update({s.slug: s.entry() for s in plan.strategies})
+    entries.update({s.slug: s.entry() for s in (*plan.strategies, *plan.policies)})
     data = {"suite": plan.suite.name, "version": plan.suite.version, "strategies": entries}
     write_atomic(plan.out / STRATEGIES_FILE, json.dumps(data, indent=2, ensure_ascii=False) + "\n")
 
@@ -185,14 +207,16 @@ def run_suite(
     on_strategy: Callable[[StrategyPlan], None] | None = None,
     on_done: Callable[[StrategyPlan, Any], None] | None = None,
     plan: SuitePlan | None = None,
+    policies: Sequence[Any] = (),
 ) -> SuiteRunSummary:
     """Evaluate every strategy on every task it can herd, on the suite's evaluation seeds, into ``out/<slug>/``
     (resumable; see the module docstring). ``progress`` and ``on_start`` are run_sweep's, per strategy;
     ``on_strategy``/``on_done`` bracket each strategy's sweep. ``plan`` (from :func:`plan_suite_run`) skips the
     re-check."""
     from shepherding.experiments.sweep import run_sweep
+    from shepherding.suite.policies import run_policy
 
-    plan = plan or plan_suite_run(suite, strategies, out)
+    plan = plan or plan_suite_run(suite, strategies, out, policies)
     _write_index(plan)  # first, so a report of an interrupted run knows every strategy
     sweeps = {}
     for s in plan.strategies:
@@ -204,4 +228,10 @@ def run_suite(
                                    on_start=on_start)  # fmt: skip
         if on_done:
             on_done(s, sweeps[s.slug])
+    for p in plan.policies:  # in this process: a model (PyTorch) or a function, through the stepping core
+        if on_strategy:
+            on_strategy(p)
+        sweeps[p.slug] = run_policy(p, plan.out / p.slug, progress=progress, on_start=on_start)
+        if on_done:
+            on_done(p, sweeps[p.slug])
     return SuiteRunSummary(plan, sweeps)
