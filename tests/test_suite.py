@@ -17,7 +17,7 @@ from shepherding.experiments.spec import ExperimentSpec
 from shepherding.experiments.store import Store
 from shepherding.scenario import Scenario
 from shepherding.suite.build import beta_binomial_pmf, build_suite, load_definition, prediction_interval
-from shepherding.suite.format import TIERS, SuiteError, load_suite, parse_suite
+from shepherding.suite.format import TIERS, SuiteError, load_suite, parse_suite, tier_of
 from shepherding.suite.run import plan_suite_run
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -287,16 +287,18 @@ def test_build_with_a_fake_find(tmp_path: Path, monkeypatch) -> None:
     suite = build_suite(definition, out=out, workers=1, progress=lines.append)
     assert [c[2] for c in calls] == [(0.9, 0.5, 0.1), (0.9,)]
     assert calls[0][0].strategy == "elfiqi" and calls[0][5]["out"] == out / "find" / "ratio"
-    assert [t.name for t in suite.tasks] == ["ratio-easy", "dogs-easy"]
-    assert suite.task("ratio-easy").value == 1.235  # 4 significant digits
-    assert suite.task("dogs-easy").value == 1 and isinstance(suite.task("dogs-easy").value, int)  # an integer field
+    assert [t.name for t in suite.tasks] == ["ratio-90", "dogs-90"]  # family and the rate aimed at
+    for task in suite.tasks:  # the tier is where the measured rate lies
+        assert task.tier == tier_of(task.reference.success) and task.target == 0.9
+    assert suite.task("ratio-90").value == 1.235  # 4 significant digits
+    assert suite.task("dogs-90").value == 1 and isinstance(suite.task("dogs-90").value, int)  # an integer field
     assert any("skipping medium" in line and "no closed interval" in line for line in lines)
     assert any("skipping hard" in line and "not bracketed" in line for line in lines)
     assert len(suite.built["skipped"]) == 2
     loaded = load_suite(out / "fake-v1.toml")
     assert loaded == suite
     store = Store(out / "measure" / "ratio" / "easy").read(columns=["variant", "seed", "success"])
-    assert len(store) == 6 and set(store.seed).isdisjoint(suite.evaluation_seeds("ratio-easy"))
+    assert len(store) == 6 and set(store.seed).isdisjoint(suite.evaluation_seeds("ratio-90"))
     level = 1 - (1 - 0.9) / 2  # Bonferroni over the two tasks found
     for task in loaded.tasks:
         r = task.reference
@@ -339,3 +341,9 @@ def test_parse_requires_tasks() -> None:
         load_suite("nowhere/x.toml")
     with pytest.raises(SuiteError, match="no such file"):
         plan_suite_run("nowhere/x.toml", ["elfiqi"], "out")
+
+
+def test_tier_bands_cover_every_rate() -> None:
+    assert [tier_of(p) for p in (1.0, 0.7, 0.69, 0.3, 0.29, 0.05, 0.049, 0.0)] == [
+        "easy", "easy", "medium", "medium", "hard", "hard", "beyond", "beyond"
+    ]  # fmt: skip

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from shepherding.analysis.summary import wilson_interval
 from shepherding.experiments.spec import ExperimentSpec, build
 from shepherding.scenario import Scenario
 from shepherding.suite.format import (
@@ -38,6 +39,7 @@ from shepherding.suite.format import (
     resolve,
     table,
     text_value,
+    tier_of,
 )
 
 Messages = Callable[[str], None]
@@ -225,7 +227,13 @@ class _Found:
 
     @property
     def name(self) -> str:
+        """The name of its build measurement (the tier it was aimed at)."""
         return f"{self.family.name}-{self.tier}"
+
+    @property
+    def task_name(self) -> str:
+        """The task's name in the suite: its family and the success rate it was aimed at (``density-m1-10``)."""
+        return f"{self.family.name}-{round(100 * self.target):02d}"
 
 
 def _say(progress: Messages | None, message: str) -> None:
@@ -286,14 +294,22 @@ def build_suite(
     seeds_text = (f"build seeds: sha256 of ('{d.name}/build', the task's parameters, replicate 0..{d.build_runs - 1}); "
                   f"the evaluation seeds hash '{d.name}' instead, so they are fresh")  # fmt: skip
     tasks = []
+    off_target = []
     for f in found:
         successes, mean_steps = measured[f.name]
+        lo, hi = (float(v) for v in wilson_interval(successes, d.build_runs))
+        if not lo <= f.target <= hi:  # the search's curve missed here: say so, the task's rate is what was measured
+            off_target.append(f"{f.task_name}: {successes}/{d.build_runs} on the build seeds "
+                              f"(95% [{lo:.2f}, {hi:.2f}]), target {f.target:g}")  # fmt: skip
+            _say(progress, f"{f.task_name}: measured {successes}/{d.build_runs}, off its target {f.target:g}")
         ref = Reference(strategy=d.reference, success=successes / d.build_runs, runs=d.build_runs, seeds=seeds_text,
                         interval=prediction_interval(successes, d.build_runs, d.evaluation_runs, level),
                         interval_kind=kind, mean_steps=mean_steps)  # fmt: skip
-        text = (f"{f.family.description} {f.tier.capitalize()}: {f.family.axis} = {f.value!r}, where {d.reference} "
-                f"succeeds about {f.target:.0%} of the time.").strip()  # fmt: skip
-        tasks.append(Task(f.name, f.tier, f.family.name, text, f.target, f.family.axis, f.value, f.settings, ref))
+        # the tier is where the reference was measured, not where the search aimed (a curve can miss in its tails)
+        tier = tier_of(ref.success)
+        text = (f"{f.family.description} {f.family.axis} = {f.value!r}: aimed at {f.target:.0%} success for "
+                f"{d.reference}, measured {ref.success:.0%} on the build seeds ({tier}).").strip()  # fmt: skip
+        tasks.append(Task(f.task_name, tier, f.family.name, text, f.target, f.family.axis, f.value, f.settings, ref))
     prov = provenance()
     commit = prov.get("git_commit")
     from shepherding import __version__
@@ -307,6 +323,7 @@ def build_suite(
                 f"family in the definition); each instance was then measured on {d.build_runs} build seeds"),
         "build_runs": d.build_runs,
         **({"skipped": skipped} if skipped else {}),
+        **({"off_target": off_target} if off_target else {}),
     }  # fmt: skip
     suite = Suite(d.name, d.version, d.description, d.reference, d.evaluation_runs, joint, built, tuple(tasks))
     path = out / f"{d.name}.toml"

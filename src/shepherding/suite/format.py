@@ -22,6 +22,15 @@ from shepherding.scenario import Scenario
 
 # beyond = beyond reactive: the reference strategy nearly always fails there
 TIERS = ("easy", "medium", "hard", "beyond")
+# A built task's tier is where the reference's measured success lies (docs/suite.md#tiers): [low, high) per tier.
+TIER_BANDS = {"easy": (0.7, 1.01), "medium": (0.3, 0.7), "hard": (0.05, 0.3), "beyond": (0.0, 0.05)}
+
+
+def tier_of(success: float) -> str:
+    """The tier of a reference success rate: easy >= 0.7 > medium >= 0.3 > hard >= 0.05 > beyond."""
+    return next(t for t, (lo, hi) in TIER_BANDS.items() if lo <= success < hi)
+
+
 DATA = Path(__file__).with_name("data")
 DEFINITION_SUFFIX = ".definition.toml"
 
@@ -104,7 +113,7 @@ class Suite:
 
 _SUITE_KEYS = {"name", "version", "description", "reference", "evaluation_runs", "interval_level", "built"}
 _SUITE_REQUIRED = _SUITE_KEYS - {"built"}
-_BUILT_KEYS = {"package_version", "commit", "date", "how", "build_runs", "skipped"}
+_BUILT_KEYS = {"package_version", "commit", "date", "how", "build_runs", "skipped", "off_target"}
 _TASK_KEYS = {"name", "tier", "family", "description", "target", "axis", "value", "settings", "reference"}
 _TASK_REQUIRED = _TASK_KEYS - {"reference"}
 _REFERENCE_KEYS = {"strategy", "success", "runs", "seeds", "interval", "interval_kind", "mean_steps"}
