@@ -394,6 +394,9 @@ def write_atomic(path: Path, text: str) -> None:
             fh.write(text)
             fh.flush()
             os.fsync(fh.fileno())
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it 0600; a suite file is for everyone to read, as others are
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

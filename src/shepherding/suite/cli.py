@@ -84,10 +84,36 @@ def run_command(suite_name, strategies, policies, observation, action, action_re
 @click.option("--html", "html", default=None, type=click.Path(dir_okay=False),
               help="Write the page here (default: inside FOLDER).")  # fmt: skip
 def report_command(folder, html) -> None:
-    """The leaderboard of a suite run (FOLDER: the --out of `suite run`)."""
-    from shepherding.suite.report import write_suite_report
+    """The leaderboard of a suite run (FOLDER: the --out of `suite run`): writes the page, and prints the ranking
+    and the reference's calibration (each task's target, its rate on the evaluation seeds and its stated interval)."""
+    from rich.console import Console
+    from rich.table import Table
 
-    path = write_suite_report(folder, html=html)
+    from shepherding.suite.report import calibration_table, ranking, read_suite_run, write_suite_report
+
+    run = read_suite_run(folder)
+    path = write_suite_report(run.folder, html=html, progress=lambda line: print(line, file=sys.stderr))
+    console = Console(width=max(Console().width, 100))
+    rank = ranking(run)
+    t = Table(title=f"{run.suite.name} v{run.suite.version}: ranking")
+    for col in ("rank", "strategy", "mean success", "tasks run", "tasks won", "mean steps", "errors"):
+        t.add_column(col, justify="left" if col == "strategy" else "right")
+    for r in rank.itertuples(index=False):
+        t.add_row(str(r.rank), r.strategy, f"{r.mean_success:.3f}", f"{r.tasks_run}/{r.tasks}", str(r.tasks_won),
+                  f"{r.mean_steps:.0f}", str(r.errors))  # fmt: skip
+    console.print(t)
+    cal = calibration_table(run)
+    if cal.runs.sum():
+        t = Table(title=f"calibration: {run.suite.reference} on the evaluation seeds")
+        for col in ("task", "tier", "target", "measured", "runs", "stated interval", "within"):
+            t.add_column(col, justify="left" if col in ("task", "tier") else "right")
+        for r in cal.itertuples(index=False):
+            within = "-" if r.within is None else ("yes" if r.within else "NO")
+            t.add_row(r.task, r.tier, f"{r.target:g}", f"{r.measured:.2f}" if r.runs else "-", str(r.runs),
+                      f"[{r.interval_lo:.2f}, {r.interval_hi:.2f}]", within)  # fmt: skip
+        console.print(t)
+        checked = cal.within.dropna()
+        print(f"{int(checked.sum())} of {len(checked)} tasks lie within their stated interval")
     print(f"report: {path}")
 
 
