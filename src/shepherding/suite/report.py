@@ -263,7 +263,8 @@ def _img(data: str, anchor: str, caption: str) -> str:
 
 
 def success_figure(run: SuiteRun, tasks: pd.DataFrame) -> str:
-    """Grouped bars: each task's success rate per strategy, with Wilson 95% intervals."""
+    """A dot plot, one row per task (the suite's order, top down): each strategy's success rate with its Wilson 95%
+    interval, strategies a little apart within the row; a strategy that cannot run a task has no dot there."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -271,21 +272,26 @@ def success_figure(run: SuiteRun, tasks: pd.DataFrame) -> str:
 
     names = [t.name for t in run.suite.tasks]
     strategies = [e["strategy"] for e in run.strategies.values()]
-    width = 0.8 / max(len(strategies), 1)
-    fig, ax = plt.subplots(figsize=(max(6.0, 0.55 * len(names) * max(len(strategies), 1) * 0.6 + 3), 3.8))
-    x = np.arange(len(names))
+    fig, ax = plt.subplots(figsize=(7.5, 0.32 * len(names) + 1.4))
+    y = np.arange(len(names))[::-1].astype(float)
+    spread = 0.6 / max(len(strategies), 1)
     for k, s in enumerate(strategies):
         mine = tasks[tasks.strategy == s].set_index("task") if not tasks.empty else pd.DataFrame()
         rate = np.array([mine.success_rate.get(n, np.nan) if len(mine) else np.nan for n in names], dtype=float)
         lo = np.array([mine.sr_lo.get(n, np.nan) if len(mine) else np.nan for n in names], dtype=float)
         hi = np.array([mine.sr_hi.get(n, np.nan) if len(mine) else np.nan for n in names], dtype=float)
-        err = np.vstack([np.nan_to_num(rate - lo), np.nan_to_num(hi - rate)])
-        ax.bar(x + (k - (len(strategies) - 1) / 2) * width, np.nan_to_num(rate), width, yerr=err, capsize=2, label=s)
-    ax.set_xticks(x, names, rotation=45, ha="right", fontsize=8)
-    ax.set_ylim(0, 1.05)
-    ax.set_ylabel("success rate")
-    ax.legend(fontsize=8, ncols=min(len(strategies), 4))
-    ax.grid(axis="y", alpha=0.3)
+        yk = y + 0.3 - (k + 0.5) * spread
+        ax.errorbar(rate, yk, xerr=np.vstack([rate - lo, hi - rate]), fmt="o", ms=4, lw=1, capsize=2, label=s)
+    for t, yy in zip(run.suite.tasks, y, strict=True):  # the tier, faintly, behind each row
+        if t.tier in ("hard", "beyond"):
+            ax.axhspan(yy - 0.5, yy + 0.5, color="#000", alpha=0.035 if t.tier == "hard" else 0.07, lw=0)
+    ax.set_yticks(y, [f"{t.name} ({t.tier})" for t in run.suite.tasks], fontsize=8)
+    ax.set_ylim(-0.6, len(names) - 0.4)
+    ax.set_xlim(-0.02, 1.02)
+    ax.set_xlabel("success rate (Wilson 95%)")
+    ax.grid(axis="x", alpha=0.3)
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, 1.0 + 0.9 / (0.32 * len(names) + 1.4)),
+              ncols=min(len(strategies), 4), frameon=False)  # fmt: skip
     return _png(fig)
 
 
