@@ -17,7 +17,7 @@ from shepherding.experiments.spec import ExperimentSpec
 from shepherding.experiments.store import Store
 from shepherding.scenario import Scenario
 from shepherding.suite.build import beta_binomial_pmf, build_suite, load_definition, prediction_interval
-from shepherding.suite.format import TIERS, SuiteError, load_suite, parse_suite, tier_of
+from shepherding.suite.format import TIERS, SuiteError, load_suite, parse_suite, resolve, tier_of
 from shepherding.suite.run import plan_suite_run
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -347,3 +347,18 @@ def test_tier_bands_cover_every_rate() -> None:
     assert [tier_of(p) for p in (1.0, 0.7, 0.69, 0.3, 0.29, 0.05, 0.049, 0.0)] == [
         "easy", "easy", "medium", "medium", "hard", "hard", "beyond", "beyond"
     ]  # fmt: skip
+
+
+def test_the_shipped_suite_evaluates_the_episodes_it_was_built_with(tmp_path: Path) -> None:
+    suite = load_suite("limits-v1")
+    assert len(suite.tasks) == 26 and all(t.seeds_hash for t in suite.tasks)
+    assert suite.seed_problems() == []  # a changed parameter or default would change the seeds: caught here
+    assert suite.evaluation_seeds("density-m1-50")[:2] != suite.evaluation_seeds("density-m1-10")[:2]
+    # a suite whose recorded digest no longer matches is refused before anything is written
+    text = resolve("limits-v1").read_text(encoding="utf-8")
+    first = suite.tasks[0].seeds_hash
+    tampered = tmp_path / "tampered.toml"
+    tampered.write_text(text.replace(first, "0" * 16, 1), encoding="utf-8")
+    with pytest.raises(SuiteError, match="computes other evaluation seeds for 1 task"):
+        plan_suite_run(load_suite(tampered), ["elfiqi"], tmp_path / "out")
+    assert not (tmp_path / "out").exists()

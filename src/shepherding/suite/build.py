@@ -11,6 +11,7 @@ intervals hold together with probability ``interval_level``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import tempfile
@@ -37,6 +38,7 @@ from shepherding.suite.format import (
     number,
     read_toml,
     resolve,
+    seeds_digest,
     table,
     text_value,
     tier_of,
@@ -326,6 +328,9 @@ def build_suite(
         **({"off_target": off_target} if off_target else {}),
     }  # fmt: skip
     suite = Suite(d.name, d.version, d.description, d.reference, d.evaluation_runs, joint, built, tuple(tasks))
+    # each task's evaluation seeds, as a digest: a later package that would evaluate other episodes refuses to
+    suite = dataclasses.replace(suite, tasks=tuple(dataclasses.replace(t, seeds_hash=seeds_digest(
+        suite.evaluation_seeds(t.name))) for t in suite.tasks))  # fmt: skip
     path = out / f"{d.name}.toml"
     write_atomic(path, suite.to_toml())
     _say(progress, f"{d.name}: {len(tasks)} tasks written to {path}")

@@ -9,8 +9,10 @@ the same seeds outside the sweep (:meth:`Suite.evaluation_seeds`).
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
+import re
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -65,6 +67,9 @@ class Task:
     value: float | int | str  # its value (also in settings[axis])
     settings: dict[str, Any] = field(default_factory=dict)
     reference: Reference | None = None
+    # a digest of its evaluation seeds when the suite was built: the seeds hash every parameter of the scenario
+    # (experiments/spec.py: run_identity), so a package whose parameters changed would evaluate other episodes
+    seeds_hash: str | None = None
 
     def scenario(self) -> Scenario:
         return build(self.settings)
@@ -105,8 +110,22 @@ class Suite:
         params = canonical_params(self.task(task_name).scenario())
         return [run_identity(self.name, params, r)[1] for r in range(self.evaluation_runs)]
 
+    def seed_problems(self) -> list[str]:
+        """The tasks whose evaluation seeds, as this package computes them, differ from those the suite was built
+        with (their ``seeds_hash``); empty when every recorded digest matches."""
+        return [
+            t.name
+            for t in self.tasks
+            if t.seeds_hash is not None and seeds_digest(self.evaluation_seeds(t.name)) != t.seeds_hash
+        ]
+
     def to_toml(self) -> str:
         return _suite_toml(self)
+
+
+def seeds_digest(seeds: Sequence[int]) -> str:
+    """16 hex digits of a SHA-256 of the seeds, comma-separated in order."""
+    return hashlib.sha256(",".join(str(int(s)) for s in seeds).encode()).hexdigest()[:16]
 
 
 # --- reading ---------------------------------------------------------------------------------------------------
@@ -114,8 +133,9 @@ class Suite:
 _SUITE_KEYS = {"name", "version", "description", "reference", "evaluation_runs", "interval_level", "built"}
 _SUITE_REQUIRED = _SUITE_KEYS - {"built"}
 _BUILT_KEYS = {"package_version", "commit", "date", "how", "build_runs", "skipped", "off_target"}
-_TASK_KEYS = {"name", "tier", "family", "description", "target", "axis", "value", "settings", "reference"}
-_TASK_REQUIRED = _TASK_KEYS - {"reference"}
+_TASK_KEYS = {"name", "tier", "family", "description", "target", "axis", "value", "seeds_hash", "settings",
+              "reference"}  # fmt: skip
+_TASK_REQUIRED = _TASK_KEYS - {"reference", "seeds_hash"}
 _REFERENCE_KEYS = {"strategy", "success", "runs", "seeds", "interval", "interval_kind", "mean_steps"}
 _REFERENCE_REQUIRED = _REFERENCE_KEYS - {"mean_steps"}  # TOML has no null: absent when no build run succeeded
 
@@ -225,9 +245,14 @@ def _parse_task(source: str, i: int, raw: Any) -> Task:
     ref = None
     if "reference" in t:
         ref = _parse_reference(source, f"{where}.reference", t["reference"])
+    digest = None
+    if "seeds_hash" in t:
+        digest = text_value(source, f"{where}.seeds_hash", t["seeds_hash"])
+        if not re.fullmatch(r"[0-9a-f]{16}", digest):
+            raise SuiteError(f"{source}: key '{where}.seeds_hash': {digest!r} is not 16 hex digits")
     return Task(name, tier, text_value(source, f"{where}.family", t["family"]),
                 text_value(source, f"{where}.description", t["description"], empty=True),
-                target, axis, value, settings, ref)  # fmt: skip
+                target, axis, value, settings, ref, digest)  # fmt: skip
 
 
 def _parse_reference(source: str, where: str, raw: Any) -> Reference:
@@ -361,6 +386,8 @@ def _suite_toml(suite: Suite) -> str:
         lines += ["", "[suite.built]", *_pairs(suite.built)]
     for t in suite.tasks:
         task = {k: getattr(t, k) for k in ("name", "tier", "family", "description", "target", "axis", "value")}
+        if t.seeds_hash is not None:
+            task["seeds_hash"] = t.seeds_hash
         lines += ["", "[[tasks]]", *_pairs(task), "", "[tasks.settings]", *_pairs(t.settings)]
         if t.reference is not None:
             r = t.reference

@@ -100,6 +100,14 @@ def plan_suite_run(
     out = Path(out)
     if not strategies and not policies:
         raise SuiteError("name at least one strategy (--strategy NAME) or policy (--policy NAME=SOURCE)")
+    changed = suite.seed_problems()
+    if changed:
+        made = suite.built.get("package_version", "?")
+        raise SuiteError(
+            f"suite {suite.name} v{suite.version}: this package computes other evaluation seeds for {len(changed)} "
+            f"task(s) ({', '.join(changed[:3])}{', ...' if len(changed) > 3 else ''}) than the suite was built with "
+            f"(a parameter or its default changed); evaluate it with shepherding {made}, or rebuild the suite"
+        )
     existing = _existing(suite, out)
     taken = {slug: e.get("identity") for slug, e in existing.items()}
     plans: list[StrategyPlan] = []
