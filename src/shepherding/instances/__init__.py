@@ -1,18 +1,12 @@
 """Problem instances: find the axis values at which a reference strategy succeeds at target rates
-(docs/finding-instances.md)."""
+(docs/finding-instances.md).
 
-from shepherding.instances.find import (
-    FindProgress,
-    FindResult,
-    GlmFit,
-    LevelEstimate,
-    RoundStart,
-    TargetEstimate,
-    find_instances,
-    fit_logistic,
-    load,
-    profile_interval,
-)
+The names load on first use (PEP 562), so that the command line does not import NumPy and pandas at start-up.
+"""
+
+from __future__ import annotations
+
+from typing import Any
 
 __all__ = [
     "FindProgress",
@@ -26,3 +20,11 @@ __all__ = [
     "load",
     "profile_interval",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    if name in __all__:
+        from shepherding.instances import find
+
+        return getattr(find, name)
+    raise AttributeError(f"module 'shepherding.instances' has no attribute {name!r}")

@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import math
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 
 from shepherding.experiments.definitions import EXPERIMENTS
-from shepherding.instances.find import FindProgress, FindResult, RoundStart
+from shepherding.instances.progress import FindProgress, RoundStart
 from shepherding.options import build_scenario, scenario_options
+
+if TYPE_CHECKING:
+    from shepherding.instances.find import FindResult
 
 # the grid a brute-force sweep would use, for the runs comparison (the paper's resolution where it has one)
 GRID_STEPS = {"density": 0.002, "speed_ratio": 0.05}

@@ -31,6 +31,7 @@ import numpy as np
 import pandas as pd
 
 from shepherding.experiments.spec import ExperimentSpec
+from shepherding.instances.progress import FindProgress, RoundStart
 from shepherding.scenario import DERIVED_KEYS, Scenario
 
 CHI2_95 = 3.841458820694124  # chi-square with 1 df, 95th percentile: the profile interval's threshold
@@ -125,36 +126,6 @@ class GlmFit:
         d["cov"] = [list(r) for r in self.cov]
         d["link"] = "logit"
         return d
-
-
-@dataclass(frozen=True)
-class RoundStart:
-    """Passed to ``progress`` before each round."""
-
-    index: int  # 1-based
-    phase: str  # "bracket", "refine" or "race"
-    points: tuple[Any, ...]
-    runs: int  # in this round
-    used: int  # before this round
-    budget: int
-
-
-class FindProgress:
-    """Progress hooks: ``round`` before each round, ``start``/``runs`` from its sweep, ``end`` after it.
-
-    ``find_instances(progress=...)`` takes one of these or a plain callable (called as ``round``)."""
-
-    def round(self, info: RoundStart) -> None:
-        pass
-
-    def start(self, total: int, skipped: int) -> None:
-        pass
-
-    def runs(self, done: int, errors: int) -> None:
-        pass
-
-    def end(self) -> None:
-        pass
 
 
 @dataclass(frozen=True)
