@@ -89,12 +89,12 @@ def report_command(folder, html) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    from shepherding.suite.report import calibration_table, ranking, read_suite_run, write_suite_report
+    from shepherding.suite.report import calibration_table, ranking, read_suite_run, task_table, write_suite_report
 
-    run = read_suite_run(folder)
-    path = write_suite_report(run.folder, html=html, progress=lambda line: print(line, file=sys.stderr))
+    run = read_suite_run(folder)  # once, for the page and the tables printed here
+    path = write_suite_report(run, html=html, progress=lambda line: print(line, file=sys.stderr))
     console = Console(width=max(Console().width, 100))
-    rank = ranking(run)
+    rank = ranking(run, task_table(run))
     t = Table(title=f"{run.suite.name} v{run.suite.version}: ranking")
     for col in ("rank", "strategy", "mean success", "tasks run", "tasks won", "mean steps", "errors"):
         t.add_column(col, justify="left" if col == "strategy" else "right")

@@ -17,6 +17,7 @@ stored as errors, as a failing strategy's are.
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import importlib.util
 import json
@@ -56,7 +57,7 @@ class PolicySpec:
         head, sep, attr = self.source.rpartition(":")
         return bool(sep) and head.endswith(".py") and bool(attr)
 
-    @property
+    @functools.cached_property
     def source_hash(self) -> str:
         """12 hex digits of a hash of the policy's file: a retrained model or an edited function is another policy."""
         return hashlib.sha256(self.path.read_bytes()).hexdigest()[:12]

@@ -143,7 +143,7 @@ def _tiers(run: SuiteRun) -> list[str]:
     return [t for t in TIERS if t in present]
 
 
-def _beats(a: pd.Series, b: pd.Series) -> int:
+def _beats(a: Any, b: Any) -> int:
     """+1 if ``a`` did better on a task than ``b`` (higher success rate; equal rates: fewer mean steps), -1 if
     worse, 0 if level."""
     if a.success_rate != b.success_rate:
@@ -167,7 +167,7 @@ def ranking(run: SuiteRun, tasks: pd.DataFrame | None = None) -> pd.DataFrame:
             if me.empty or len(g) < 2:
                 continue
             others = g[g.slug != slug]
-            if all(_beats(me.iloc[0], o) > 0 for _, o in others.iterrows()):
+            if all(_beats(me.iloc[0], o) > 0 for o in others.itertuples(index=False)):
                 wins += 1
         rate = float(mine.success_rate.sum()) / n_tasks if n_tasks else math.nan
         rows.append(
@@ -206,7 +206,7 @@ def win_loss(run: SuiteRun, tasks: pd.DataFrame | None = None) -> pd.DataFrame:
             w = lo = t = 0
             for task in {k[0] for k in by}:
                 if (task, a) in by and (task, b) in by:
-                    s = _beats(pd.Series(by[(task, a)]._asdict()), pd.Series(by[(task, b)]._asdict()))
+                    s = _beats(by[(task, a)], by[(task, b)])
                     w, lo, t = w + (s > 0), lo + (s < 0), t + (s == 0)
             out.loc[a, b] = f"{w}-{lo}-{t}"
     return out
@@ -505,18 +505,19 @@ def _interval_kind(run: SuiteRun) -> str:
 
 
 def write_suite_report(
-    folder: str | Path,
+    folder: str | Path | SuiteRun,
     html: str | Path | None = None,
     *,
     replays: bool = True,
     progress: Callable[[str], None] | None = None,
 ) -> Path:
-    """Write the leaderboard page of a ``suite run`` folder (default ``FOLDER/report.html``) and return its path.
+    """Write the leaderboard page of a ``suite run`` folder (or of its :class:`SuiteRun`, read once by the caller;
+    default ``FOLDER/report.html``) and return its path.
 
     The page is written under a temporary name and renamed, so a failed report leaves no half-written page."""
     from shepherding import __version__
 
-    run = read_suite_run(folder)
+    run = folder if isinstance(folder, SuiteRun) else read_suite_run(folder)
     target = Path(html) if html is not None else run.folder / "report.html"
     tasks = task_table(run)
     rank = ranking(run, tasks)
