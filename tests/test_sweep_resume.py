@@ -81,6 +81,8 @@ def test_sigkill_at_random_moments_then_resume(spec_file, reference, tmp_path):
     partial_seen = False
     for k in range(4):
         shards = len(Store(out).shards())
+        if shards == 120 // 4:  # a fast machine finished the sweep during the last pause: nothing left to kill
+            break
         proc = subprocess.Popen(
             sweep_cmd(spec_file, out), start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
         )
@@ -89,7 +91,7 @@ def test_sigkill_at_random_moments_then_resume(spec_file, reference, tmp_path):
         if k == 0:
             time.sleep(rng.uniform(0.5, 3.0))
         else:
-            _wait_for_shards(Store(out), shards + 1, timeout=300)
+            _wait_for_shards(Store(out), shards + 1, timeout=300, proc=proc)
             time.sleep(rng.uniform(0.0, 1.5))
         os.killpg(proc.pid, signal.SIGKILL)  # the driver and its workers, at once
         proc.wait()
@@ -135,9 +137,11 @@ def _run_in_thread(fn) -> tuple[threading.Thread, list]:
     return t, box
 
 
-def _wait_for_shards(store: Store, n: int, timeout: float = 120) -> None:
+def _wait_for_shards(store: Store, n: int, timeout: float = 120, proc: subprocess.Popen | None = None) -> None:
     end = time.time() + timeout
     while len(store.shards()) < n:
+        if proc is not None and proc.poll() is not None:  # the sweep ended (finished): no more shards will come
+            return
         assert time.time() < end, "the sweep made no progress"
         time.sleep(0.05)
 
