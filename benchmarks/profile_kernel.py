@@ -40,6 +40,7 @@ from shepherding.engine.rng import fill_uniform
 from shepherding.engine.world import W_CELL, W_GR, W_GX, W_GY, W_K, W_S_BETA, W_S_PI
 from shepherding.experiments import experiment
 from shepherding.kernels import pack
+from shepherding.models.elfiqi import FLOCK
 from shepherding.models.elfiqi import dogs as elfiqi_dogs
 from shepherding.models.elfiqi import flock as elfiqi_flock
 
@@ -73,6 +74,10 @@ def _flock_part(part, world, fp, fi, x, y, vx, vy, bx, by, grid, us, scr, nx, ny
     ratio = world[W_S_BETA] / world[W_S_PI]
     acc = 0.0
     d2s = scr[0]
+    vector_dogs = bx.shape[0] < 8  # as the step decides (its exp test holds for the paper's parameters)
+    if part == 2 and vector_dogs:
+        f.dog_push_all(x, y, bx, by, rpb2, ratio, k, fp[f.R3], scr[4], scr[5])
+        acc += scr[4][0] + scr[5][-1]
     for i in range(x.shape[0]):
         xi = x[i]
         yi = y[i]
@@ -84,10 +89,11 @@ def _flock_part(part, world, fp, fi, x, y, vx, vy, bx, by, grid, us, scr, nx, ny
                 avx, avy = f.avoidance(i, xi, yi, x, y, d2s, ra, ra2, k, norm, scr[1], scr[2], scr[3])
                 acc += avx + avy
         elif part == 2:
-            dgx, dgy = f.dog_push(xi, yi, bx, by, rpb2, ratio, k, fp[f.R3])
-            acc += dgx + dgy
+            if not vector_dogs:
+                dgx, dgy = f.dog_push(xi, yi, bx, by, rpb2, ratio, k, fp[f.R3])
+                acc += dgx + dgy
         elif part == 3:
-            obx, oby = f.obstacle_push(xi, yi, grid, world[W_CELL], rpo, rpo * rpo, world[W_S_PI], k)
+            obx, oby = f.obstacle_push(xi, yi, grid, world[W_CELL], rpo, rpo * rpo, world[W_S_PI], k, True)
             acc += obx + oby
         else:
             jx, jy = box_jitter(us[i, 0], us[i, 1], fp[f.ETA_P], fi[f.JITTER] == 1)
@@ -173,7 +179,7 @@ def snapshot_args(sc, traj, t: int) -> tuple:
     rng = np.random.default_rng(t)
     us = rng.random((n, 2))
     ud = rng.random((m, 2))
-    scr = np.zeros((4, n))
+    scr = np.zeros((FLOCK.scratch, n))
     iscr = np.zeros((1, n), dtype=np.int64)
     sscr = np.zeros((2, width))
     siscr = np.zeros((2, width), dtype=np.int64)

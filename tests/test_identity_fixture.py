@@ -9,6 +9,7 @@ model must regenerate the fixture on purpose, and say so.
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +21,7 @@ from shepherding.experiments.spec import build
 
 FIXTURE = Path(__file__).parent / "fixtures" / "exp2_identity.json"
 DOC = json.loads(FIXTURE.read_text(encoding="utf-8"))
+TRAJECTORIES = json.loads((FIXTURE.parent / "exp2_trajectories.json").read_text(encoding="utf-8"))
 
 
 def test_the_fixture_is_what_it_says():
@@ -40,3 +42,19 @@ def test_exp2_runs_are_identical_to_the_recorded_ones(index):
     res = simulate(scenario, [int(s) for s in row["seeds"]], dtype="float64")
     np.testing.assert_array_equal(res.steps, row["steps"], err_msg=f"{row['condition']}: steps")
     np.testing.assert_array_equal(res.success, row["success"], err_msg=f"{row['condition']}: success")
+
+
+def test_exp2_trajectories_are_identical_bit_for_bit():
+    """Every sheep and dog position at every step of 30 runs (3 per M = 1..10), against the hashes recorded by
+    benchmarks/make_trajectory_fixture.py: stricter than steps and success, which survive most one-ulp changes."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
+    from make_trajectory_fixture import trajectory_hash
+
+    spec = experiment("exp2", "paper")
+    differ = []
+    for row in TRAJECTORIES["runs"]:
+        scenario = build({**spec.base, **row["condition"]}).replace(max_steps=TRAJECTORIES["cap"])
+        steps, success, digest = trajectory_hash(scenario, int(row["seed"]))
+        if (steps, success, digest) != (row["steps"], row["success"], row["sha256"]):
+            differ.append(row["condition"])
+    assert not differ, f"{len(differ)} of {len(TRAJECTORIES['runs'])} runs moved, e.g. {differ[0]}"

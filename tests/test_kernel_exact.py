@@ -1,4 +1,5 @@
-"""The kernel's speed-ups change no bit (docs/performance.md): the direct exp binding and the neighbour masks.
+"""The kernel's speed-ups change no bit (docs/performance.md): the direct exp binding, the neighbour masks, exp64
+(glibc's exp as vectorisable code) and the loops that use it.
 
 The whole-run check is tests/test_identity_fixture.py (200 Exp 2 runs against values recorded before any
 optimisation); these tests pin the two mechanisms themselves.
@@ -20,7 +21,10 @@ from hypothesis import strategies as st
 
 from shepherding import Scenario, simulate
 from shepherding.engine.bits import trailing_zeros
+from shepherding.engine.exp64 import TABLE, exp64, kernel_exp
+from shepherding.engine.grid import build_grid
 from shepherding.engine.jit import EXP_BINDING, njit
+from shepherding.models.elfiqi import flock as elfiqi_flock
 
 SRC = str(Path(__file__).resolve().parent.parent / "src")
 
@@ -88,3 +92,105 @@ def _tz(word):
 def test_trailing_zeros_counts_the_low_zero_bits(word):
     expected = 64 if word == 0 else (word & -word).bit_length() - 1
     assert _tz(np.uint64(word)) == expected
+
+
+# --- exp64: glibc's exp, written out so that loops of it vectorise (docs/performance.md#vectorised-exp) -------
+
+
+def _cpu_has_fma() -> bool:
+    try:
+        flags = Path("/proc/cpuinfo").read_text().split("flags", 2)[1].split("\n", 1)[0].split()
+    except (OSError, IndexError):
+        return False
+    return "fma" in flags
+
+
+GLIBC_FMA = pytest.mark.skipif(
+    not (EXP_BINDING.startswith("glibc") and _cpu_has_fma()),
+    reason="exp64 reproduces glibc's exp as built for CPUs with FMA; math.exp is another library's here",
+)
+
+
+@njit
+def _exp64_all(values, out):
+    for i in range(values.shape[0]):
+        out[i] = exp64(values[i])
+
+
+@njit
+def _kernel_exp_loop(values, out):
+    for i in range(values.shape[0]):
+        out[i] = kernel_exp(values[i])
+
+
+def _glibc_exp(v: float) -> float:
+    try:
+        return math.exp(v)  # CPython's math.exp is the C library's
+    except OverflowError:
+        return math.inf
+
+
+def _same_bits(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return (a.view(np.uint64) == b.view(np.uint64)) | (np.isnan(a) & np.isnan(b))
+
+
+def test_the_exp_table_is_two_to_the_k_over_128():
+    assert TABLE[0] == 0 and TABLE[1] == 0x3FF0000000000000  # 2^0 = 1, no tail
+    for k in range(128):
+        scale = (int(TABLE[2 * k + 1]) + (k << 45)) & 0xFFFFFFFFFFFFFFFF
+        value = np.uint64(scale).view(np.float64) * (1.0 + np.uint64(TABLE[2 * k]).view(np.float64))
+        assert value == pytest.approx(2.0 ** (k / 128), rel=2e-16)
+    # two entries as glibc (and Arm's optimized-routines) print them
+    assert (int(TABLE[2]), int(TABLE[3])) == (0x3C9B3B4F1A88BF6E, 0x3FEFF63DA9FB3335)
+    assert (int(TABLE[254]), int(TABLE[255])) == (0x3C5305C14160CC89, 0x3FEFF3C22B8F71F1)
+
+
+@GLIBC_FMA
+def test_exp64_is_glibcs_exp_bit_for_bit():
+    rng = np.random.default_rng(11)
+    values = np.concatenate(
+        [
+            -rng.random(1_000_000) * 7.0,  # the kernels' arguments: -k d / R, d within range
+            -np.exp(rng.uniform(np.log(1e-20), np.log(745.0), 500_000)) * rng.choice([-1.0, 1.0], 500_000),
+            rng.uniform(-746.0, 710.0, 300_000),  # underflow, subnormal results, overflow
+            rng.integers(0, 2**64, 200_000, dtype=np.uint64).view(np.float64),  # every exponent, NaNs
+            [0.0, -0.0, 5e-324, -5e-324, 2.0**-54, -(2.0**-54), 2.0**-55, 512.0, -512.0, 709.78, -745.2],
+            [math.inf, -math.inf, math.nan, 1e-300, -1e-300, 1023.9, -1075.0],
+        ]
+    )
+    out = np.empty_like(values)
+    _exp64_all(values, out)
+    expected = np.array([_glibc_exp(v) for v in values.tolist()])
+    bad = ~_same_bits(out, expected)
+    assert not bad.any(), f"{int(bad.sum())} differ, e.g. exp({values[bad][0]!r})"
+
+
+@GLIBC_FMA
+def test_kernel_exp_in_a_vectorised_loop_is_glibcs_exp():
+    rng = np.random.default_rng(12)
+    values = np.concatenate([-rng.random(300_000) * 6.5, rng.uniform(-511.0, 511.0, 100_000), [0.0, -0.0]])
+    out = np.empty_like(values)
+    _kernel_exp_loop(values, out)
+    expected = np.array([math.exp(v) for v in values.tolist()])
+    assert _same_bits(out, expected).all()
+
+
+@njit
+def _obstacles_both_ways(x, y, grid, cell, rpo, s_pi, k, out):
+    for i in range(x.shape[0]):
+        out[0, i], out[1, i] = elfiqi_flock.obstacle_push(x[i], y[i], grid, cell, rpo, rpo * rpo, s_pi, k, True)
+        out[2, i], out[3, i] = elfiqi_flock.obstacle_push(x[i], y[i], grid, cell, rpo, rpo * rpo, s_pi, k, False)
+
+
+@GLIBC_FMA
+@settings(max_examples=40, deadline=None)
+@given(n_obstacles=st.integers(1, 400), k=st.sampled_from([1.0, 2.0]), seed=st.integers(0, 2**32 - 1))
+def test_the_obstacles_push_with_exp64_is_the_same_bits(n_obstacles, k, seed):
+    """Within one compiled function: the kernel's own runs are pinned by tests/test_identity_fixture.py."""
+    rng = np.random.default_rng(seed)
+    ox, oy = rng.integers(0, 51, n_obstacles).astype(float), rng.integers(0, 51, n_obstacles).astype(float)
+    grid = build_grid(ox, oy, 5.0)
+    x, y = rng.uniform(-5, 55, 200), rng.uniform(-5, 55, 200)
+    out = np.empty((4, 200))
+    _obstacles_both_ways(x, y, grid, 5.0, 5.0, 1.0, k, out)
+    assert _same_bits(out[0], out[2]).all() and _same_bits(out[1], out[3]).all()

@@ -19,7 +19,7 @@ def _reference(sc: Any, state: Any, us: np.ndarray, ug: np.ndarray) -> tuple[np.
 
 
 FLOCK = Flock(name="elfiqi", step=flock.step, pack=flock.pack, reference=_reference, draws=2, late_draws=0,
-              scratch=4, iscratch=0)  # fmt: skip
+              scratch=6, iscratch=0)  # fmt: skip
 STRATEGY = dogs.STRATEGY
 MODEL = Model(
     name="elfiqi", flock=FLOCK, strategy=STRATEGY, description="the paper's proposed model (El-Fiqi et al. 2020)"

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from shepherding.engine.bits import trailing_zeros
+from shepherding.engine.exp64 import EXP_LIMIT, kernel_exp
 from shepherding.engine.geometry import box_jitter, m1_push, unit
 from shepherding.engine.jit import fconst, njit
 from shepherding.engine.world import W_CELL, W_K, W_S_BETA, W_S_PI
@@ -129,7 +130,40 @@ def dog_push(xi, yi, bx, by, rpb2, ratio, k, r3):
 
 
 @njit(inline="always")
-def obstacle_push(xi, yi, grid, cell, rpo, rpo2, s_pi, k):
+def m1_push_inline(dx, dy, d2, s, k, scale):
+    """:func:`~shepherding.engine.geometry.m1_push` with exp inlined (:func:`kernel_exp`, the same bits)."""
+    w = s * kernel_exp(-k * math.sqrt(d2) / scale)
+    ux, uy = unit(dx, dy)
+    return w * ux, w * uy
+
+
+@njit(inline="always")
+def dog_push_all(x, y, bx, by, rpb2, ratio, k, r3, dgx, dgy):
+    """:func:`dog_push` for every sheep at once, into ``dgx, dgy`` (N,): the dogs outside, the sheep inside, so
+    the loop vectorises over the sheep (with :func:`~shepherding.engine.exp64.kernel_exp`). Each sheep's sum
+    still runs over the dogs in order, one fused multiply-add per dog, as :func:`dog_push`'s scalar loop does
+    for fewer than 8 dogs (docs/performance.md#dogs-push)."""
+    zero = fconst(x[0], 0.0)
+    n = x.shape[0]
+    for i in range(n):
+        dgx[i] = zero
+        dgy[i] = zero
+    for j in range(bx.shape[0]):
+        bxj = bx[j]
+        byj = by[j]
+        for i in range(n):
+            dx = x[i] - bxj
+            dy = y[i] - byj
+            d2 = dx * dx + dy * dy
+            w = ratio * kernel_exp(-k * math.sqrt(d2) / r3)
+            ux, uy = unit(dx, dy)
+            inr = d2 < rpb2
+            dgx[i] += w * ux if inr else zero
+            dgy[i] += w * uy if inr else zero
+
+
+@njit(inline="always")
+def obstacle_push(xi, yi, grid, cell, rpo, rpo2, s_pi, k, vector_exp):
     """The obstacles' push: the sum of M1(s = S_pi, d, 0, R^a_pi_o), measured to the centre, over the obstacles
     inside R^a_pi_o, found in the 3x3 cells of ``grid`` around the sheep.
 
@@ -165,7 +199,10 @@ def obstacle_push(xi, yi, grid, cell, rpo, rpo2, s_pi, k):
                 mask &= mask - one
                 dx = xi - bxs[b]
                 dy = yi - bys[b]
-                px, py = m1_push(dx, dy, dx * dx + dy * dy, s_pi, k, rpo)
+                if vector_exp:
+                    px, py = m1_push_inline(dx, dy, dx * dx + dy * dy, s_pi, k, rpo)
+                else:
+                    px, py = m1_push(dx, dy, dx * dx + dy * dy, s_pi, k, rpo)
                 obx += px
                 oby += py
     return obx, oby
@@ -184,6 +221,8 @@ def step(world, params, flags, x, y, vx, vy, bx, by, ox, oy, grid, us, ug, nx, n
     near_d2 = scratch[1]
     near_x = scratch[2]
     near_y = scratch[3]
+    dgxs = scratch[4]
+    dgys = scratch[5]
     n = x.shape[0]
     zero = fconst(world[W_K], 0.0)
     k = world[W_K]
@@ -202,6 +241,12 @@ def step(world, params, flags, x, y, vx, vy, bx, by, ox, oy, grid, us, ug, nx, n
     sqrt_n = math.sqrt(fconst(zero, n))
     unit_noise = flags[JITTER] == 1
     w_v, w_l, w_pb, w_pp, w_e, w_po = params[W_V], params[W_L], params[W_PB], params[W_PP], params[W_EP], params[W_PO]
+    # kernel_exp has glibc's bits for |argument| < EXP_LIMIT: the arguments are at most k (avoidance, obstacles)
+    # and k R_pi_beta / R3 (dogs)
+    vector_exp = k < EXP_LIMIT and k * params[R_PB] < EXP_LIMIT * r3
+    vector_dogs = vector_exp and bx.shape[0] < 8  # with 8 dogs or more, dog_push's loop sums 8 lanes at once
+    if vector_dogs:
+        dog_push_all(x, y, bx, by, rpb2, ratio, k, r3, dgxs, dgys)
     for i in range(n):
         xi = x[i]
         yi = y[i]
@@ -212,8 +257,12 @@ def step(world, params, flags, x, y, vx, vy, bx, by, ox, oy, grid, us, ug, nx, n
         if close > fconst(zero, 1.5):  # the sheep itself always counts once
             norm = sqrt_n if m2_total else math.sqrt(close - fconst(zero, 1.0))
             avx, avy = avoidance(i, xi, yi, x, y, d2s, ra, ra2, k, norm, near_d2, near_x, near_y)
-        dgx, dgy = dog_push(xi, yi, bx, by, rpb2, ratio, k, r3)
-        obx, oby = obstacle_push(xi, yi, grid, cell, rpo, rpo2, s_pi, k)
+        if vector_dogs:
+            dgx = dgxs[i]
+            dgy = dgys[i]
+        else:
+            dgx, dgy = dog_push(xi, yi, bx, by, rpb2, ratio, k, r3)
+        obx, oby = obstacle_push(xi, yi, grid, cell, rpo, rpo2, s_pi, k, vector_exp)
         jx, jy = box_jitter(us[i, 0], us[i, 1], eta, unit_noise)
         nvx[i] = w_v * vx[i] + w_l * cohx + w_pb * dgx + w_pp * avx + w_e * jx + w_po * obx  # F, for now
         nvy[i] = w_v * vy[i] + w_l * cohy + w_pb * dgy + w_pp * avy + w_e * jy + w_po * oby
