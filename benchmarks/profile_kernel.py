@@ -86,11 +86,11 @@ def _flock_part(part, world, fp, fi, x, y, vx, vy, bx, by, grid, us, scr, nx, ny
             acc += sx + sy
             if part == 1 and close > 1.5:
                 norm = math.sqrt(close - 1.0)
-                avx, avy = f.avoidance(i, xi, yi, x, y, d2s, ra, ra2, k, norm, scr[1], scr[2], scr[3])
+                avx, avy = f.avoidance(i, xi, yi, x, y, d2s, ra, ra2, k, norm, scr[1], scr[2], scr[3], True)
                 acc += avx + avy
         elif part == 2:
             if not vector_dogs:
-                dgx, dgy = f.dog_push(xi, yi, bx, by, rpb2, ratio, k, fp[f.R3])
+                dgx, dgy = f.dog_push(xi, yi, bx, by, rpb2, ratio, k, fp[f.R3], scr[1], True)
                 acc += dgx + dgy
         elif part == 3:
             obx, oby = f.obstacle_push(xi, yi, grid, world[W_CELL], rpo, rpo * rpo, world[W_S_PI], k, True)

@@ -69,18 +69,20 @@ def neighbours(xi, yi, x, y, rs2, ra2, d2s):
 
 
 @njit(inline="always")
-def avoidance(i, xi, yi, x, y, d2s, ra, ra2, k, norm, near_d2, near_x, near_y):
+def avoidance(i, xi, yi, x, y, d2s, ra, ra2, k, norm, near_w, near_x, near_y, vector_exp):
     """M2 of one sheep that has a neighbour inside R^a_pi_pi: the sum of exp(-k d / R^a) unit pushes away
     from its neighbours there, over ``norm`` (docs/model.md#sheep-forces).
 
     The neighbours are found 64 at a time (docs/performance.md#neighbour-masks): a vectorised pass over the
     squared distances ``d2s`` of the sheep-sheep pass turns ``d2 < R^a^2`` into a bit mask, and the set bits
-    are walked in increasing order, a branch per neighbour rather than one per sheep of the flock. Each
-    neighbour's squared distance and position are copied out (``near_d2``, ``near_x``, ``near_y``), so the sum
-    below reads them in order, not by gathers. The sum's loop is the one the kernel has always had, with
-    exp(-k d / R^a) written exp(d (-k / R^a)) as LLVM computed it: LLVM vectorises it (16 terms at a time,
-    then 4, then one by one), and that fixes the order of its additions, so changing the loop changes the
-    bits of the result (docs/performance.md#exactness).
+    are walked in increasing order, a branch per neighbour rather than one per sheep of the flock. As each
+    neighbour is found its weight exp(-k d / R^a) is computed, with exp inlined when ``vector_exp``
+    (:func:`kernel_exp`, glibc's bits), and its weight and position are copied out (``near_w``, ``near_x``,
+    ``near_y``), so the sum below reads them in order, not by gathers. The sum's loop is the one the kernel has
+    always had, with exp(-k d / R^a) written exp(d (-k / R^a)) as LLVM computed it and now read from
+    ``near_w``: LLVM vectorises it (16 terms at a time, then 4, then one by one), and that fixes the order of its
+    additions, so changing the loop changes the bits of the result (docs/performance.md#exactness); calling
+    exp inside it, even inlined, changes LLVM's choice (docs/performance.md#vectorised-exp).
     """
     zero = fconst(xi, 0.0)
     avx = zero
@@ -88,6 +90,7 @@ def avoidance(i, xi, yi, x, y, d2s, ra, ra2, k, norm, near_d2, near_x, near_y):
     n = x.shape[0]
     one = np.uint64(1)
     n_close = 0
+    c0 = -k / ra
     for lo in range(0, n, 64):
         hi = min(lo + 64, n)
         block = d2s[lo:hi]  # indexed from 0, so LLVM sees indices >= 0 and loads contiguously, not by gathers
@@ -98,14 +101,16 @@ def avoidance(i, xi, yi, x, y, d2s, ra, ra2, k, norm, near_d2, near_x, near_y):
             mask &= ~(one << np.uint64(i - lo))
         while mask != 0:
             j = lo + np.int64(trailing_zeros(mask))
-            near_d2[n_close] = d2s[j]
+            if vector_exp:
+                near_w[n_close] = kernel_exp(math.sqrt(d2s[j]) * c0)
+            else:
+                near_w[n_close] = math.exp(math.sqrt(d2s[j]) * c0)
             near_x[n_close] = x[j]
             near_y[n_close] = y[j]
             n_close += 1
             mask &= mask - one
-    c0 = -k / ra
     for c in range(n_close):
-        w = math.exp(math.sqrt(near_d2[c]) * c0)
+        w = near_w[c]
         ux, uy = unit(xi - near_x[c], yi - near_y[c])
         avx += w * ux
         avy += w * uy
@@ -113,12 +118,33 @@ def avoidance(i, xi, yi, x, y, d2s, ra, ra2, k, norm, near_d2, near_x, near_y):
 
 
 @njit(inline="always")
-def dog_push(xi, yi, bx, by, rpb2, ratio, k, r3):
-    """Escape from the dogs: the sum of M1(s = S_beta/S_pi, d, R2, R2 + R3) over the dogs inside R_pi_beta."""
+def dog_push(xi, yi, bx, by, rpb2, ratio, k, r3, wrow, vector_exp):
+    """Escape from the dogs: the sum of M1(s = S_beta/S_pi, d, R2, R2 + R3) over the dogs inside R_pi_beta.
+
+    With ``vector_exp`` the dogs' weights s exp(-k d / R3) are computed first, into ``wrow`` (at least M long),
+    with exp inlined (:func:`kernel_exp`), and the sum's loop reads them: the loop is otherwise the one the kernel
+    has always had, whose order of additions LLVM fixes when it vectorises it for 8 dogs or more
+    (docs/performance.md#dogs-push)."""
     zero = fconst(xi, 0.0)
     dgx = zero
     dgy = zero
-    for j in range(bx.shape[0]):
+    m = bx.shape[0]
+    if vector_exp:
+        for j in range(m):
+            dx = xi - bx[j]
+            dy = yi - by[j]
+            wrow[j] = kernel_exp(-k * math.sqrt(dx * dx + dy * dy) / r3)
+        for j in range(m):
+            dx = xi - bx[j]
+            dy = yi - by[j]
+            d2 = dx * dx + dy * dy
+            if d2 < rpb2:
+                w = ratio * wrow[j]
+                ux, uy = unit(dx, dy)
+                dgx += w * ux
+                dgy += w * uy
+        return dgx, dgy
+    for j in range(m):
         dx = xi - bx[j]
         dy = yi - by[j]
         d2 = dx * dx + dy * dy
@@ -218,7 +244,7 @@ def step(world, params, flags, x, y, vx, vy, bx, by, ox, oy, grid, us, ug, nx, n
     neighbours' squared distances and positions. The flock contract: docs/model.md#strategy-contract.
     """
     d2s = scratch[0]
-    near_d2 = scratch[1]
+    near_w = scratch[1]
     near_x = scratch[2]
     near_y = scratch[3]
     dgxs = scratch[4]
@@ -256,12 +282,12 @@ def step(world, params, flags, x, y, vx, vy, bx, by, ox, oy, grid, us, ug, nx, n
         avy = zero
         if close > fconst(zero, 1.5):  # the sheep itself always counts once
             norm = sqrt_n if m2_total else math.sqrt(close - fconst(zero, 1.0))
-            avx, avy = avoidance(i, xi, yi, x, y, d2s, ra, ra2, k, norm, near_d2, near_x, near_y)
+            avx, avy = avoidance(i, xi, yi, x, y, d2s, ra, ra2, k, norm, near_w, near_x, near_y, vector_exp)
         if vector_dogs:
             dgx = dgxs[i]
             dgy = dgys[i]
         else:
-            dgx, dgy = dog_push(xi, yi, bx, by, rpb2, ratio, k, r3)
+            dgx, dgy = dog_push(xi, yi, bx, by, rpb2, ratio, k, r3, near_w, vector_exp and bx.shape[0] <= n)
         obx, oby = obstacle_push(xi, yi, grid, cell, rpo, rpo2, s_pi, k, vector_exp)
         jx, jy = box_jitter(us[i, 0], us[i, 1], eta, unit_noise)
         nvx[i] = w_v * vx[i] + w_l * cohx + w_pb * dgx + w_pp * avx + w_e * jx + w_po * obx  # F, for now
