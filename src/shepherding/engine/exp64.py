@@ -1,4 +1,4 @@
-"""exp in float64 with the bits of glibc's, as Numba code that LLVM can vectorise (docs/performance.md#exp).
+"""exp in float64 with the bits of glibc's, as Numba code that LLVM can vectorise (docs/performance.md#vectorised-exp).
 
 The kernels' results are fixed to the bit by the exp they call, which has been glibc's (``__exp_finite``, the
 FMA variant on an x86-64 CPU with FMA). A call of it is scalar: a loop that calls ``math.exp`` runs one lane at
@@ -12,16 +12,18 @@ out so that a loop of it vectorises:
 
 This is the algorithm of Szabolcs Nagy's exp in Arm's optimized-routines, which glibc has used since 2.28, with
 its constants. Every operation is the one glibc's FMA build performs, in the same order, with the same fused
-multiply-adds (read from its machine code: the compiler contracted ``z + shift`` with ``z = x/ln2 N``, and the
-polynomial into four FMAs). The operations are emitted as LLVM instructions without fast-math flags
-(``fma``, ``fadd`` ... below), so the kernels' ``fastmath`` cannot reassociate them. The table is computed here
-from its definition, in 60-digit decimal arithmetic; ``tests/test_exp64.py`` checks it against glibc's, and
-checks ``exp64`` against ``math.exp`` bit for bit on millions of arguments.
+multiply-adds (read from its machine code: the compiler contracted ``z + shift`` with ``z = x N/ln2``, the
+reduction and the polynomial into six FMAs and the last step into one). The operations are emitted as LLVM
+instructions without fast-math flags (``fma``, ``fadd`` ... below), so the kernels' ``fastmath`` cannot
+reassociate them. The table is computed here
+from its definition, in 60-digit decimal arithmetic; ``tests/test_kernel_exact.py`` checks its entries, and
+``exp64`` against ``math.exp`` bit for bit on two million arguments.
 
 :func:`exp64` covers every float64: the main path for 2^-54 <= |x| < 512, ``1 + x`` below that (glibc's
 result), and otherwise ``math.exp`` itself (overflow, underflow, infinities and NaN, which the kernels do not
-meet). :func:`exp64_main` is the main path alone and :func:`exp64_outside` says whether x is outside it, for a
-vectorised loop that fixes up the rare lanes afterwards.
+meet). :func:`exp64_main` is the main path alone, branch-free, and :func:`kernel_exp` is what the kernels call:
+``exp64_main`` in float64, where the step has checked that its arguments stay below ``EXP_LIMIT``
+(docs/performance.md#vectorised-exp), and ``math.exp`` in float32.
 """
 
 from __future__ import annotations
