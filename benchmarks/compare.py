@@ -7,6 +7,9 @@ only the simulation, in CPU time (one thread), the better of two. The benchmarks
 over the processes of each tree and the ratio after / before. Processes of one tree differ by several percent
 on a shared machine (where the process lands in memory and on the CPU), so use several repeats.
 
+"This tree" is measured from a copy of its ``src`` taken when the comparison starts (:func:`snapshot`), so
+editing the working tree while a comparison runs cannot mix versions into the "after" column.
+
 The measured code must use only API that both commits have: ``Scenario(...).replace(...)`` and
 ``simulate(scenario, seeds, threads=...)``.
 """
@@ -66,6 +69,18 @@ def worktree(rev: str) -> Iterator[Path]:
         shutil.rmtree(folder, ignore_errors=True)
 
 
+@contextlib.contextmanager
+def snapshot() -> Iterator[Path]:
+    """This tree's ``src`` as it is now, copied into a temporary tree (removed afterwards)."""
+    folder = Path(tempfile.mkdtemp(prefix="shepherding-this-tree-"))
+    target = folder / "tree"
+    shutil.copytree(ROOT / "src", target / "src", ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"))
+    try:
+        yield target
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
 def measure(tree: Path, cases: Any, cache: Path, worker: str = WORKER) -> Any:
     """Run ``worker`` in ``tree`` (one thread, its own Numba cache) on ``cases``; its last line of JSON."""
     env = dict(os.environ, PYTHONPATH=str(tree / "src"), NUMBA_CACHE_DIR=str(cache), NUMBA_NUM_THREADS="1")
@@ -80,11 +95,15 @@ def measure(tree: Path, cases: Any, cache: Path, worker: str = WORKER) -> Any:
 def side_by_side(rev: str, cases: list[dict], repeats: int) -> tuple[str, list[float], list[float]]:
     """(short commit, median before per case, median after per case), the trees taking turns."""
     commit = git("rev-parse", "--short", rev)
-    with worktree(rev) as old, tempfile.TemporaryDirectory(prefix="shepherding-bench-numba-") as cache:
+    with (
+        worktree(rev) as old,
+        snapshot() as new,
+        tempfile.TemporaryDirectory(prefix="shepherding-bench-numba-") as cache,
+    ):
         before: list[list[float]] = []
         after: list[list[float]] = []
         for _ in range(repeats):
             before.append(measure(old, cases, Path(cache) / "before"))
-            after.append(measure(ROOT, cases, Path(cache) / "after"))
+            after.append(measure(new, cases, Path(cache) / "after"))
     med = lambda runs: [statistics.median(r[i] for r in runs) for i in range(len(cases))]  # noqa: E731
     return commit, med(before), med(after)

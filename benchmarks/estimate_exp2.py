@@ -66,18 +66,22 @@ def project(cost: np.ndarray, total_runs: int, workers: int, seed: int) -> tuple
 
 
 def against(rev: str, args: argparse.Namespace, total_runs: int, n: int) -> None:
-    from compare import ROOT, git, measure, worktree
+    from compare import git, measure, snapshot, worktree
 
     commit = git("rev-parse", "--short", rev)
     chunks = np.array_split(np.arange(n), max(1, min(args.chunks, n)))
     before: list[list] = []
     after: list[list] = []
     started = time.perf_counter()
-    with worktree(rev) as old, tempfile.TemporaryDirectory(prefix="shepherding-estimate-numba-") as cache:
+    with (
+        worktree(rev) as old,
+        snapshot() as new,  # the tree as it is now: edits while this runs do not reach the measurement
+        tempfile.TemporaryDirectory(prefix="shepherding-estimate-numba-") as cache,
+    ):
         for k, idx in enumerate(chunks):
             job = {"scale": args.scale, "seed": args.seed, "sample": n, "indices": [int(i) for i in idx]}
             before += measure(old, job, Path(cache) / "before", WORKER)
-            after += measure(ROOT, job, Path(cache) / "after", WORKER)
+            after += measure(new, job, Path(cache) / "after", WORKER)
             print(f"  chunk {k + 1}/{len(chunks)} done ({time.perf_counter() - started:.0f} s)", flush=True)
     differ = sum(b[1:] != a[1:] for b, a in zip(before, after, strict=True))
     cb = np.array([b[0] for b in before])
