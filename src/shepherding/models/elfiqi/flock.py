@@ -121,10 +121,10 @@ def avoidance(i, xi, yi, x, y, d2s, ra, ra2, k, norm, near_w, near_x, near_y, ve
 def dog_push(xi, yi, bx, by, rpb2, ratio, k, r3, wrow, vector_exp):
     """Escape from the dogs: the sum of M1(s = S_beta/S_pi, d, R2, R2 + R3) over the dogs inside R_pi_beta.
 
-    With ``vector_exp`` the dogs' weights s exp(-k d / R3) are computed first, into ``wrow`` (at least M long),
-    with exp inlined (:func:`kernel_exp`), and the sum's loop reads them: the loop is otherwise the one the kernel
-    has always had, whose order of additions LLVM fixes when it vectorises it for 8 dogs or more
-    (docs/performance.md#dogs-push)."""
+    With ``vector_exp`` the factors exp(-k d / R3) are computed first, for every dog, into ``wrow`` (at least M
+    long), with exp inlined (:func:`kernel_exp`), and the sum's loop reads them (a dog out of range has its
+    factor computed and unused): the loop is otherwise the one the kernel has always had, s included, whose
+    order of additions LLVM fixes when it vectorises it for 8 dogs or more (docs/performance.md#dogs-push)."""
     zero = fconst(xi, 0.0)
     dgx = zero
     dgy = zero
