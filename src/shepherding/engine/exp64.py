@@ -101,28 +101,22 @@ def fma(typingctx, a, b, c):
     return types.float64(types.float64, types.float64, types.float64), codegen
 
 
-@intrinsic
-def f64_bits(typingctx, x):
-    """The bits of a float64 as a uint64."""
-    if x != types.float64:
-        return None
+def _bitcast(source, target, ir_target, doc):
+    def typer(typingctx, v):
+        if v != source:
+            return None
 
-    def codegen(context, builder, signature, args):
-        return builder.bitcast(args[0], _I64)
+        def codegen(context, builder, signature, args):
+            return builder.bitcast(args[0], ir_target)
 
-    return types.uint64(types.float64), codegen
+        return target(source), codegen
+
+    typer.__doc__ = doc
+    return intrinsic(typer)
 
 
-@intrinsic
-def bits_f64(typingctx, u):
-    """The float64 whose bits are a uint64."""
-    if u != types.uint64:
-        return None
-
-    def codegen(context, builder, signature, args):
-        return builder.bitcast(args[0], _F64)
-
-    return types.float64(types.uint64), codegen
+f64_bits = _bitcast(types.float64, types.uint64, _I64, "The bits of a float64 as a uint64.")
+bits_f64 = _bitcast(types.uint64, types.float64, _F64, "The float64 whose bits are a uint64.")
 
 
 @njit(inline="always")
