@@ -4,6 +4,10 @@ The fixture holds 40 random Exp 2 conditions x 5 run seeds, capped at 2,000 step
 ``benchmarks/make_identity_fixture.py`` at the commit it names. A change that alters any run's steps or success
 (a kernel optimisation that is not exact, a reordered random draw) fails here; a change meant to alter the
 model must regenerate the fixture on purpose, and say so.
+
+The bits belong to the code-generation target too: the fixtures hold what code compiled for
+``skylake-avx512`` gives (src/shepherding/_target.py), so these checks skip on a host that compiles for
+another target (docs/performance.md#one-code-generation-target).
 """
 
 from __future__ import annotations
@@ -16,12 +20,17 @@ import numpy as np
 import pytest
 
 from shepherding import simulate
+from shepherding._target import REFERENCE_CPU, TARGET
 from shepherding.experiments import experiment
 from shepherding.experiments.spec import build
 
 FIXTURE = Path(__file__).parent / "fixtures" / "exp2_identity.json"
 DOC = json.loads(FIXTURE.read_text(encoding="utf-8"))
 TRAJECTORIES = json.loads((FIXTURE.parent / "exp2_trajectories.json").read_text(encoding="utf-8"))
+exact = pytest.mark.skipif(
+    TARGET != REFERENCE_CPU,
+    reason=f"the kernels compile for {TARGET!r}, not {REFERENCE_CPU!r}: the recorded bits are {REFERENCE_CPU!r} code's",
+)
 
 
 def test_the_fixture_is_what_it_says():
@@ -34,6 +43,7 @@ def test_the_fixture_is_what_it_says():
         assert c["n_dogs"] in axes["n_dogs"] and c["density"] in axes["density"] and c["pattern"] in axes["pattern"]
 
 
+@exact
 @pytest.mark.parametrize("index", range(len(DOC["runs"])), ids=lambda i: str(i))
 def test_exp2_runs_are_identical_to_the_recorded_ones(index):
     row = DOC["runs"][index]
@@ -44,6 +54,7 @@ def test_exp2_runs_are_identical_to_the_recorded_ones(index):
     np.testing.assert_array_equal(res.success, row["success"], err_msg=f"{row['condition']}: success")
 
 
+@exact
 def test_exp2_trajectories_are_identical_bit_for_bit():
     """Every sheep and dog position at every step of 30 runs (3 per M = 1..10), against the hashes recorded by
     benchmarks/make_trajectory_fixture.py: stricter than steps and success, which survive most one-ulp changes."""

@@ -8,6 +8,7 @@ Quick start::
     df = res.to_pandas()
 """
 
+from shepherding._target import TARGET as TARGET  # first: it picks the kernels' code target before Numba loads
 from shepherding.engine.contract import Strategy, StrategyError
 from shepherding.envs.registration import register_envs
 from shepherding.models.elfiqi.params import DogParams, SheepParams
