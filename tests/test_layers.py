@@ -15,7 +15,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "src" / "shepherding"
 
 # Each module's layer is that of its longest listed prefix; a module may import its own layer and those below.
 LAYERS: list[tuple[str, ...]] = [
-    ("limits", "_build_info"),
+    ("limits", "_build_info", "_target"),  # _target: the code-generation target, chosen before Numba loads
     ("params",),
     ("engine",),  # the kernels' building blocks: model-agnostic
     ("models",),  # one folder per model: flock, its dogs, parameters, NumPy reference
