@@ -4,7 +4,7 @@ Numba compiles for the host CPU by default, and under ``fastmath`` LLVM's choice
 which additions become FMAs) follow that CPU's cost model. The runs are chaotic, so a last-bit difference grows
 into other steps and success: on an AMD Zen 4 host, native code gave other steps than an Intel Xeon in 89 of the
 200 runs of ``tests/fixtures/exp2_identity.json``. Compiled for ``skylake-avx512`` the same host reproduces all
-200, and every shipped result (the fixtures, the paper-scale store) was computed that way.
+200, and the trajectory hashes: the Intel host the fixtures were recorded on generated the same code.
 
 So before Numba is imported, ``NUMBA_CPU_NAME`` is set to :data:`REFERENCE_CPU` where the host can run its
 instructions (x86-64 with AVX-512 F/CD/BW/DQ/VL). The CPU's features stay the host's, as Numba's cache keys
