@@ -93,7 +93,7 @@ def _flock_part(part, world, fp, fi, x, y, vx, vy, bx, by, grid, us, scr, nx, ny
                 dgx, dgy = f.dog_push(xi, yi, bx, by, rpb2, ratio, k, fp[f.R3], scr[1], True)
                 acc += dgx + dgy
         elif part == 3:
-            obx, oby = f.obstacle_push(xi, yi, grid, world[W_CELL], rpo, rpo * rpo, world[W_S_PI], k, True)
+            obx, oby = f.obstacle_push(xi, yi, grid, world[W_CELL], rpo, rpo * rpo, world[W_S_PI], k)
             acc += obx + oby
         else:
             jx, jy = box_jitter(us[i, 0], us[i, 1], fp[f.ETA_P], fi[f.JITTER] == 1)

@@ -1,9 +1,10 @@
 """The kernel's results are those recorded in tests/fixtures/exp2_identity.json, run for run, in float64.
 
 The fixture holds 40 random Exp 2 conditions x 5 run seeds, capped at 2,000 steps, recorded by
-``benchmarks/make_identity_fixture.py`` at the commit it names. A change that alters any run's steps or success
-(a kernel optimisation that is not exact, a reordered random draw) fails here; a change meant to alter the
-model must regenerate the fixture on purpose, and say so.
+``benchmarks/make_identity_fixture.py`` at the commit it names; ``exp2_identity_dense.json`` holds 30 more x 10
+seeds from the corner with M >= 7 dogs and density >= 6%, where a one-ulp change shows most often. A change
+that alters any run's steps or success (a kernel optimisation that is not exact, a reordered random draw) fails
+here; a change meant to alter the model must regenerate the fixtures on purpose, and say so.
 
 The bits belong to the code-generation target too: the fixtures hold what code compiled for
 ``skylake-avx512`` gives (src/shepherding/_target.py), so these checks skip on a host that compiles for
@@ -26,6 +27,10 @@ from shepherding.experiments.spec import build
 
 FIXTURE = Path(__file__).parent / "fixtures" / "exp2_identity.json"
 DOC = json.loads(FIXTURE.read_text(encoding="utf-8"))
+DENSE = json.loads((FIXTURE.parent / "exp2_identity_dense.json").read_text(encoding="utf-8"))
+ROWS = [("uniform", i, row) for i, row in enumerate(DOC["runs"])] + [
+    ("dense", i, row) for i, row in enumerate(DENSE["runs"])
+]
 TRAJECTORIES = json.loads((FIXTURE.parent / "exp2_trajectories.json").read_text(encoding="utf-8"))
 exact = pytest.mark.skipif(
     TARGET != REFERENCE_CPU,
@@ -43,10 +48,18 @@ def test_the_fixture_is_what_it_says():
         assert c["n_dogs"] in axes["n_dogs"] and c["density"] in axes["density"] and c["pattern"] in axes["pattern"]
 
 
+def test_the_dense_fixture_is_what_it_says():
+    assert len(DENSE["runs"]) == 30 and all(len(r["seeds"]) == 10 for r in DENSE["runs"])
+    assert DENSE["commit"] == DOC["commit"]  # both from the pre-optimisation kernel
+    successes = sum(sum(r["success"]) for r in DENSE["runs"])
+    assert 15 <= successes <= 285
+    for r in DENSE["runs"]:
+        assert r["condition"]["n_dogs"] >= 7 and r["condition"]["density"] >= 0.06 - 1e-12
+
+
 @exact
-@pytest.mark.parametrize("index", range(len(DOC["runs"])), ids=lambda i: str(i))
-def test_exp2_runs_are_identical_to_the_recorded_ones(index):
-    row = DOC["runs"][index]
+@pytest.mark.parametrize("fixture,index,row", ROWS, ids=[f"{f}-{i}" for f, i, _ in ROWS])
+def test_exp2_runs_are_identical_to_the_recorded_ones(fixture, index, row):
     spec = experiment("exp2", "paper")
     scenario = build({**spec.base, **row["condition"]}).replace(max_steps=DOC["cap"])
     res = simulate(scenario, [int(s) for s in row["seeds"]], dtype="float64")

@@ -22,9 +22,7 @@ from hypothesis import strategies as st
 from shepherding import Scenario, simulate
 from shepherding.engine.bits import trailing_zeros
 from shepherding.engine.exp64 import TABLE, exp64, kernel_exp
-from shepherding.engine.grid import build_grid
 from shepherding.engine.jit import EXP_BINDING, njit
-from shepherding.models.elfiqi import flock as elfiqi_flock
 
 SRC = str(Path(__file__).resolve().parent.parent / "src")
 
@@ -173,24 +171,3 @@ def test_kernel_exp_in_a_vectorised_loop_is_glibcs_exp():
     _kernel_exp_loop(values, out)
     expected = np.array([math.exp(v) for v in values.tolist()])
     assert _same_bits(out, expected).all()
-
-
-@njit
-def _obstacles_both_ways(x, y, grid, cell, rpo, s_pi, k, out):
-    for i in range(x.shape[0]):
-        out[0, i], out[1, i] = elfiqi_flock.obstacle_push(x[i], y[i], grid, cell, rpo, rpo * rpo, s_pi, k, True)
-        out[2, i], out[3, i] = elfiqi_flock.obstacle_push(x[i], y[i], grid, cell, rpo, rpo * rpo, s_pi, k, False)
-
-
-@GLIBC_FMA
-@settings(max_examples=40, deadline=None)
-@given(n_obstacles=st.integers(1, 400), k=st.sampled_from([1.0, 2.0]), seed=st.integers(0, 2**32 - 1))
-def test_the_obstacles_push_with_exp64_is_the_same_bits(n_obstacles, k, seed):
-    """Within one compiled function: the kernel's own runs are pinned by tests/test_identity_fixture.py."""
-    rng = np.random.default_rng(seed)
-    ox, oy = rng.integers(0, 51, n_obstacles).astype(float), rng.integers(0, 51, n_obstacles).astype(float)
-    grid = build_grid(ox, oy, 5.0)
-    x, y = rng.uniform(-5, 55, 200), rng.uniform(-5, 55, 200)
-    out = np.empty((4, 200))
-    _obstacles_both_ways(x, y, grid, 5.0, 5.0, 1.0, k, out)
-    assert _same_bits(out[0], out[2]).all() and _same_bits(out[1], out[3]).all()

@@ -156,14 +156,6 @@ def dog_push(xi, yi, bx, by, rpb2, ratio, k, r3, wrow, vector_exp):
 
 
 @njit(inline="always")
-def m1_push_inline(dx, dy, d2, s, k, scale):
-    """:func:`~shepherding.engine.geometry.m1_push` with exp inlined (:func:`kernel_exp`, the same bits)."""
-    w = s * kernel_exp(-k * math.sqrt(d2) / scale)
-    ux, uy = unit(dx, dy)
-    return w * ux, w * uy
-
-
-@njit(inline="always")
 def dog_push_all(x, y, bx, by, rpb2, ratio, k, r3, dgx, dgy):
     """:func:`dog_push` for every sheep at once, into ``dgx, dgy`` (N,): the dogs outside, the sheep inside, so
     the loop vectorises over the sheep (with :func:`~shepherding.engine.exp64.kernel_exp`). Each sheep's sum
@@ -189,48 +181,31 @@ def dog_push_all(x, y, bx, by, rpb2, ratio, k, r3, dgx, dgy):
 
 
 @njit(inline="always")
-def obstacle_push(xi, yi, grid, cell, rpo, rpo2, s_pi, k, vector_exp):
+def obstacle_push(xi, yi, grid, cell, rpo, rpo2, s_pi, k):
     """The obstacles' push: the sum of M1(s = S_pi, d, 0, R^a_pi_o), measured to the centre, over the obstacles
     inside R^a_pi_o, found in the 3x3 cells of ``grid`` around the sheep.
 
-    The three cells of a row are consecutive in the cell list, so each row is one contiguous run of obstacles;
-    a vectorised pass turns ``d2 < R^a_pi_o^2`` into a bit mask 64 obstacles at a time, and the set bits are
-    walked in order: the obstacles in range are summed in the order the cell scan visits them, with a branch
-    per obstacle in range rather than one per obstacle tested (docs/performance.md#obstacle-masks)."""
+    Kept as the plain cell scan with a called exp, as before any optimisation: a bit-mask scan over each row
+    (``ef3847f``) and an inlined exp each changed how LLVM contracts this sum in about 1.2% of the runs with many
+    dogs and obstacles (docs/performance.md#exactness), so both were taken out."""
     gx0, gy0, ncx, ncy, gstart, gxs, gys = grid
     zero = fconst(xi, 0.0)
     obx = zero
     oby = zero
-    if ncx == 0:
-        return obx, oby
-    one = np.uint64(1)
-    cx = int(math.floor((xi - gx0) / cell))
-    cy = int(math.floor((yi - gy0) / cell))
-    lo_x = max(cx - 1, 0)
-    hi_x = min(cx + 2, ncx)
-    if lo_x >= hi_x:
-        return obx, oby
-    for gy_ in range(max(cy - 1, 0), min(cy + 2, ncy)):
-        q1 = gstart[hi_x + ncx * gy_]
-        for q0 in range(gstart[lo_x + ncx * gy_], q1, 64):
-            bxs = gxs[q0 : min(q0 + 64, q1)]  # indexed from 0: contiguous loads (see avoidance)
-            bys = gys[q0 : min(q0 + 64, q1)]
-            mask = np.uint64(0)
-            for b in range(bxs.shape[0]):
-                dx = xi - bxs[b]
-                dy = yi - bys[b]
-                mask |= np.uint64(dx * dx + dy * dy < rpo2) << np.uint64(b)
-            while mask != 0:
-                b = np.int64(trailing_zeros(mask))
-                mask &= mask - one
-                dx = xi - bxs[b]
-                dy = yi - bys[b]
-                if vector_exp:
-                    px, py = m1_push_inline(dx, dy, dx * dx + dy * dy, s_pi, k, rpo)
-                else:
-                    px, py = m1_push(dx, dy, dx * dx + dy * dy, s_pi, k, rpo)
-                obx += px
-                oby += py
+    if ncx > 0:
+        cx = int(math.floor((xi - gx0) / cell))
+        cy = int(math.floor((yi - gy0) / cell))
+        for gy_ in range(max(cy - 1, 0), min(cy + 2, ncy)):
+            for gx_ in range(max(cx - 1, 0), min(cx + 2, ncx)):
+                c = gx_ + ncx * gy_
+                for q in range(gstart[c], gstart[c + 1]):
+                    dx = xi - gxs[q]
+                    dy = yi - gys[q]
+                    d2 = dx * dx + dy * dy
+                    if d2 < rpo2:
+                        px, py = m1_push(dx, dy, d2, s_pi, k, rpo)
+                        obx += px
+                        oby += py
     return obx, oby
 
 
@@ -288,7 +263,7 @@ def step(world, params, flags, x, y, vx, vy, bx, by, ox, oy, grid, us, ug, nx, n
             dgy = dgys[i]
         else:
             dgx, dgy = dog_push(xi, yi, bx, by, rpb2, ratio, k, r3, near_w, vector_exp and bx.shape[0] <= n)
-        obx, oby = obstacle_push(xi, yi, grid, cell, rpo, rpo2, s_pi, k, vector_exp)
+        obx, oby = obstacle_push(xi, yi, grid, cell, rpo, rpo2, s_pi, k)
         jx, jy = box_jitter(us[i, 0], us[i, 1], eta, unit_noise)
         nvx[i] = w_v * vx[i] + w_l * cohx + w_pb * dgx + w_pp * avx + w_e * jx + w_po * obx  # F, for now
         nvy[i] = w_v * vy[i] + w_l * cohy + w_pb * dgy + w_pp * avy + w_e * jy + w_po * oby
