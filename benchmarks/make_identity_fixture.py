@@ -14,9 +14,10 @@ seeds of replicates 0..4, so each fixture run is the start of a paper-scale run,
 
 ``--dense`` draws 30 conditions x 10 seeds from the corner where a last-bit change shows most: M >= 7 dogs and
 densities of 6% or more. There a sheep has several obstacles and many neighbours in range, the dogs crowd the
-flock, and about 1.2% of runs end otherwise after a one-ulp change in one sheep's obstacle push (the masked
-obstacle scan of ``ef3847f`` did that: 36 of 3,000 such runs moved, 2 of 3,000 drawn from the whole grid, and
-the 200-run uniform fixture caught none of them; docs/performance.md#exactness).
+flock, and about 1% of runs end otherwise after a one-ulp change in one sheep's obstacle push. The masked
+obstacle scan of ``ef3847f`` and the inlined exp after it did that: at ``23db3a0``, 34 of 3,000 such runs moved
+against 2 of 3,000 drawn from the whole grid, and the 200-run uniform fixture caught none of them
+(docs/performance.md#exactness).
 
 The fixture holds the results of the tree whose ``shepherding`` is imported: to record the pre-optimisation
 kernel, run this script with ``PYTHONPATH=<worktree at 991ba7f>/src`` (and ``NUMBA_CPU_NAME=skylake-avx512``,

@@ -186,8 +186,8 @@ def obstacle_push(xi, yi, grid, cell, rpo, rpo2, s_pi, k):
     inside R^a_pi_o, found in the 3x3 cells of ``grid`` around the sheep.
 
     Kept as the plain cell scan with a called exp, as before any optimisation: a bit-mask scan over each row
-    (``ef3847f``) and an inlined exp each changed how LLVM contracts this sum in about 1.2% of the runs with many
-    dogs and obstacles (docs/performance.md#exactness), so both were taken out."""
+    (``ef3847f``) and an inlined exp each gave other last bits here, which changed the outcome of about 1% of the
+    runs with many dogs and obstacles (docs/performance.md#exactness), so both were taken out."""
     gx0, gy0, ncx, ncy, gstart, gxs, gys = grid
     zero = fconst(xi, 0.0)
     obx = zero
