@@ -261,6 +261,33 @@ def test_features_have_a_size_independent_of_n_and_say_what_they_claim():
     np.testing.assert_allclose(other, (core.dogs[0, 1] - dog) / size, atol=1e-6)
 
 
+@settings(max_examples=60, deadline=None)
+@given(
+    n=st.integers(1, 40),
+    k=st.integers(1, 12),
+    n_dogs=st.integers(1, 3),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_features_nearest_sheep_are_a_stable_sort_of_the_distances(n, k, n_dogs, seed):
+    # integer positions on a small lattice: exact squared distances, and many ties, which go by sheep index
+    rng = np.random.default_rng(seed)
+    x = rng.integers(0, 6, (2, n)).astype(np.float64)
+    y = rng.integers(0, 6, (2, n)).astype(np.float64)
+    bx = rng.integers(0, 6, (2, n_dogs)).astype(np.float64)
+    by = rng.integers(0, 6, (2, n_dogs)).astype(np.float64)
+    out = np.zeros((2, n_dogs, observe.feature_size(k, n_dogs)), dtype=np.float32)
+    size = 8.0
+    observe.features(x, y, bx, by, bx, by, size, 1.5, 4.0, 4.0, 1.0, k, out)
+    for e in range(2):
+        for j in range(n_dogs):
+            d2 = (x[e] - bx[e, j]) ** 2 + (y[e] - by[e, j]) ** 2
+            near = np.argsort(d2, kind="stable")[:k]
+            near = np.concatenate([near, np.repeat(near[-1:], k - len(near))])
+            want = np.stack([x[e, near] - bx[e, j], y[e, near] - by[e, j]], axis=-1) / size
+            got = out[e, j, observe.N_FIXED : observe.N_FIXED + 2 * k].reshape(k, 2)
+            np.testing.assert_array_equal(got, want.astype(np.float32))
+
+
 def test_features_repeat_the_last_sheep_when_n_is_below_k():
     core = HerdingCore(Scenario(n_sheep=2, max_steps=100), 1)
     core.reset([0])

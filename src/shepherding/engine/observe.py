@@ -59,8 +59,9 @@ def features(x, y, bx, by, pbx, pby, size, s_beta, gx, gy, gr, k, out):
         count = 0
         for i in range(n):
             count += (x[e, i] - gx) ** 2 + (y[e, i] - gy) ** 2 <= r2
-        d2 = np.empty(n, dtype=np.float64)
-        taken = np.zeros(n, dtype=np.bool_)
+        near_d = np.empty(k, dtype=np.float64)  # the nearest sheep so far, nearest first, ties by lower index
+        near_i = np.empty(k, dtype=np.int64)
+        kept = min(k, n)
         for j in range(n_dogs):
             row = out[e, j]
             dx0 = bx[e, j]
@@ -79,18 +80,23 @@ def features(x, y, bx, by, pbx, pby, size, s_beta, gx, gy, gr, k, out):
             row[F_GCY] = _clip((gy - cy) * inv)
             row[F_SPREAD] = _clip(spread * inv)
             row[F_IN_GOAL] = count / n
+            # one pass, insertion into the short sorted list: a sheep enters only when strictly nearer than the
+            # list's last, so equal distances keep index order (as a stable sort would), and the branch is rare
+            filled = 0
             for i in range(n):
-                d2[i] = (x[e, i] - dx0) ** 2 + (y[e, i] - dy0) ** 2
-                taken[i] = False
-            last = 0
-            for q in range(k):  # partial selection: k is small
-                if q < n:
-                    best = -1
-                    for i in range(n):
-                        if not taken[i] and (best < 0 or d2[i] < d2[best]):
-                            best = i
-                    taken[best] = True
-                    last = best
+                d = (x[e, i] - dx0) ** 2 + (y[e, i] - dy0) ** 2
+                if filled < kept or d < near_d[kept - 1]:
+                    q = filled if filled < kept else kept - 1
+                    while q > 0 and d < near_d[q - 1]:
+                        near_d[q] = near_d[q - 1]
+                        near_i[q] = near_i[q - 1]
+                        q -= 1
+                    near_d[q] = d
+                    near_i[q] = i
+                    if filled < kept:
+                        filled += 1
+            for q in range(k):
+                last = near_i[min(q, kept - 1)]  # fewer sheep than k: the last is repeated
                 row[N_FIXED + 2 * q] = _clip((x[e, last] - dx0) * inv)
                 row[N_FIXED + 2 * q + 1] = _clip((y[e, last] - dy0) * inv)
             c = N_FIXED + 2 * k
