@@ -447,3 +447,15 @@ def test_a_chunk_stored_twice_is_counted_once(tmp_path):
         counter.stored(rows)
         counter.stored(rows)
     assert counter.runs == 3 and seen == [3] and len(store.shards()) == 1
+
+
+def test_own_cluster_workers_drop_only_the_heartbeat_error_of_a_closing_scheduler():
+    import logging
+
+    from shepherding.experiments.sweep import _drop_heartbeat_after_close
+
+    def record(msg: str) -> logging.LogRecord:
+        return logging.LogRecord("distributed.worker", logging.ERROR, __file__, 1, msg, None, None)
+
+    assert not _drop_heartbeat_after_close(record("Failed to communicate with scheduler during heartbeat."))
+    assert _drop_heartbeat_after_close(record("Compute Failed"))

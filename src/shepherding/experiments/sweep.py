@@ -381,6 +381,14 @@ def dask_setup(worker: Any) -> None:
 
     with contextlib.suppress(ValueError):  # not the worker's main thread: leave it
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+    logging.getLogger("distributed.worker").addFilter(_drop_heartbeat_after_close)
+
+
+def _drop_heartbeat_after_close(record: logging.LogRecord) -> bool:
+    """Drop the heartbeat's "Failed to communicate with scheduler" (an ERROR with a traceback) that a worker of
+    our own cluster logs when its heartbeat races the driver closing the scheduler on a signal: the cluster
+    lives and dies with the driver, so that failure is the shutdown itself, not something to report."""
+    return not str(record.msg).startswith("Failed to communicate with scheduler during heartbeat")
 
 
 def _run_dask(experiment, chunks, workers, retries, counter, dask) -> None:
