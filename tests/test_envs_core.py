@@ -179,6 +179,62 @@ def test_expert_velocity_actions_move_the_dog_where_the_strategy_would_within_s_
     assert seen_short > 0 and seen_long > 0
 
 
+def test_waypoint_actions_move_the_dogs_as_the_strategy_moves_them_towards_their_targets():
+    """A waypoint action at the strategy's own target P* lands each dog where the strategy would move it (Eq. 3
+    and the circular path, with the step's own draws) up to the rounding of the normalisation, for every dog
+    under control (the others follow the strategy), including the steps longer than S_beta that a straight
+    walk cannot make."""
+    sc = Scenario(n_sheep=20, n_dogs=3, density=0.03, max_steps=400)
+    core = HerdingCore(sc, 4, action="waypoint")
+    core.reset([3, 4, 5, 6])
+    control = np.array([[True, True, True], [True, False, True], [False, True, False], [True, True, True]])
+    lo, hi = -sc.arena.size / 2, 1.5 * sc.arena.size
+    longer = 0
+    for _ in range(60):
+        start, predicted = core.dogs, core.expert_positions()
+        waypoints = core.expert_targets() / core.size - 0.5
+        core.step(waypoints, control)
+        inside = ((predicted > lo) & (predicted < hi)).all(axis=-1) & ~core.ended[:, None]
+        np.testing.assert_allclose(core.dogs[inside], predicted[inside], rtol=0, atol=1e-9)
+        assert (core.last[..., 2][control] == MODE_EXTERNAL).all()
+        longer += int((np.linalg.norm(predicted - start, axis=-1)[control & inside] > 1.05 * sc.dog_speed).sum())
+    assert longer > 0
+
+
+def test_waypoint_expert_herds_as_the_model_and_far_better_than_through_velocity_actions():
+    """Its float32 waypoint actions round the targets, so runs part from simulate's after a while, but the
+    expert herds as the model does: on 30 seeds of 10 sheep (P1, ratio 1.5) within 3 runs of simulate's
+    successes, while through velocity actions (held to S_beta) it loses most runs (docs/environments.md#actions)."""
+    sc = Scenario(n_sheep=10, speed_ratio=1.5, pattern="P1", max_steps=2000)
+    seeds = list(range(30))
+    model = int(simulate(sc, seeds).success.sum())
+    rates = {}
+    for action in ("waypoint", "velocity"):
+        core = HerdingCore(sc, len(seeds), action=action)
+        core.reset(seeds)
+        while not core.ended.all():
+            core.step(core.expert_actions())
+        rates[action] = int(core.success.sum())
+    assert model >= 25
+    assert abs(rates["waypoint"] - model) <= 3
+    assert rates["velocity"] <= model - 10
+
+
+def test_waypoint_of_a_strategy_without_a_walk_is_a_straight_walk():
+    """Strömbom's shepherd defines no walk: its waypoint actions move the dog as target actions do."""
+    sc = Scenario(n_sheep=12, strategy="strombom", max_steps=400)
+    cores = {kind: HerdingCore(sc, 3, action=kind) for kind in ("target", "waypoint")}
+    rng = np.random.default_rng(0)
+    for core in cores.values():
+        core.reset([0, 1, 2])
+    for _ in range(30):
+        acts = rng.uniform(-1, 1, size=(3, 1, 2))
+        for core in cores.values():
+            core.step(acts)
+        np.testing.assert_array_equal(cores["target"].dogs, cores["waypoint"].dogs)
+        np.testing.assert_array_equal(cores["target"].sheep, cores["waypoint"].sheep)
+
+
 def test_repeat_holds_the_action_and_stops_at_the_end_of_an_episode():
     core = HerdingCore(Scenario(n_sheep=10, max_steps=7), 2)
     core.reset([0, 1])

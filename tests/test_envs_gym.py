@@ -19,7 +19,7 @@ SMALL = dict(n_sheep=10, max_steps=40)
 
 
 @pytest.mark.parametrize("observation", ["features", "positions", "grid"])
-@pytest.mark.parametrize("action", ["velocity", "target"])
+@pytest.mark.parametrize("action", ["velocity", "target", "waypoint"])
 def test_gymnasium_check_env_passes(observation, action):
     env = gym.make(ENV_ID, observation=observation, action=action, render_mode="rgb_array", **SMALL)
     check_env(env.unwrapped)

@@ -205,6 +205,14 @@ BAD = {
         """,
         "strategy 'sig': step\\(world, params, x, y\\) has the wrong signature; it must take 24",
     ),
+    "walk-signature": (
+        "walksig.py",
+        STEP.format(speed="1.0").replace(
+            'Walker = Strategy(name="walker", step=step)',
+            '@njit\ndef walk(world, tx, ty):\n    pass\n\nNope = Strategy(name="sig", step=step, walk=walk)',
+        ),
+        "strategy 'sig': walk\\(world, tx, ty\\) has the wrong signature; it must take 17",
+    ),
     "raises": (
         "raises.py",
         STEP.format(speed="1.0").replace(
@@ -225,6 +233,37 @@ BAD = {
         "strategy 'walker' \\(with the elfiqi flock\\) does not compile: .*(Typing|typing|type)",
     ),
 }
+
+
+WALK = STEP.replace(
+    'Walker = Strategy(name="walker", step=step)',
+    """@njit
+def walk(world, params, flags, x, y, bx, by, ox, oy, cx, cy, spread, draws, tx, ty, nbx, nby):
+    for j in range(bx.shape[0]):
+        ux, uy = unit(tx[j] - bx[j], ty[j] - by[j])
+        nbx[j] = bx[j] + 0.25 * world[W_S_BETA] * ux
+        nby[j] = by[j] + 0.25 * world[W_S_BETA] * uy
+
+Walker = Strategy(name="walker", step=step, walk=walk)
+""",
+)
+
+
+def test_a_plugin_walk_moves_the_dogs_of_waypoint_actions(tmp_path):
+    """A plug-in's walk is what waypoint actions run: here a quarter of S_beta towards the waypoint."""
+    from shepherding.envs.core import HerdingCore
+
+    path = _write(tmp_path / "walker.py", WALK.format(speed="1.0"))
+    sc = Scenario(n_sheep=12, n_dogs=2, strategy=f"{path}:Walker", max_steps=50)
+    core = HerdingCore(sc, 2, action="waypoint")
+    core.reset([0, 1])
+    start = core.dogs
+    waypoints = np.array([[[0.4, 0.4], [-0.4, 0.2]], [[0.0, -0.4], [0.3, 0.3]]])
+    core.step(waypoints)
+    goal = (waypoints + 0.5) * sc.arena.size
+    heading = (goal - start) / np.linalg.norm(goal - start, axis=-1, keepdims=True)
+    np.testing.assert_allclose(core.dogs - start, 0.25 * sc.dog_speed * heading, atol=1e-9)
+    np.testing.assert_allclose(core.last[..., :2], goal, atol=1e-9)
 
 
 def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:

@@ -67,6 +67,7 @@ def _generate(flock: Flock, strategy: Strategy) -> ModuleType:
             f"_STRATEGY = _strategy({ref!r})",
             "flock_step = _FLOCK.step",
             "dogs_step = _STRATEGY.step",
+            "dogs_walk = _STRATEGY.walk if _STRATEGY.walk is not None else straight_walk",
             f"FLOCK_DRAWS = {flock.draws}",
             f"FLOCK_LATE_DRAWS = {flock.late_draws}",
             f"FLOCK_SCRATCH = {flock.scratch}",

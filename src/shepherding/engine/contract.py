@@ -31,6 +31,14 @@ STRATEGY_ARGS = (
 )  # fmt: skip
 
 
+# The strategy's walk (optional): move each dog one step towards a given target ``tx, ty``, as the strategy's
+# own dogs move towards theirs (the environments' ``waypoint`` actions, docs/environments.md#actions).
+WALK_ARGS = (
+    "world", "params", "flags", "x", "y", "bx", "by", "ox", "oy",
+    "cx", "cy", "spread", "draws", "tx", "ty", "nbx", "nby",
+)  # fmt: skip
+
+
 class StrategyError(ValueError):
     """A dog strategy that cannot be loaded, checked or run; the message names the strategy."""
 
@@ -51,12 +59,12 @@ def source_hash(paths: list[Path]) -> str:
     return h.hexdigest()[:12]
 
 
-def check_step(kind: str, name: str, fn: Any, expected: tuple[str, ...]) -> None:
-    """``fn`` must be a Numba dispatcher taking exactly the contract's positional arguments."""
+def check_step(kind: str, name: str, fn: Any, expected: tuple[str, ...], label: str = "step") -> None:
+    """``fn`` (the ``label`` field) must be a Numba dispatcher taking exactly the contract's positional arguments."""
     py = getattr(fn, "py_func", None)
     if py is None or not hasattr(fn, "compile"):
         what = type(fn).__name__
-        raise StrategyError(f"{kind} {name!r}: step must be an @njit function, got {what}")
+        raise StrategyError(f"{kind} {name!r}: {label} must be an @njit function, got {what}")
     try:
         params = list(inspect.signature(py).parameters.values())
     except (TypeError, ValueError) as e:  # pragma: no cover (Numba dispatchers always have a signature)
@@ -65,8 +73,8 @@ def check_step(kind: str, name: str, fn: Any, expected: tuple[str, ...]) -> None
     if not plain or len(params) != len(expected):
         got = ", ".join(p.name for p in params)
         raise StrategyError(
-            f"{kind} {name!r}: step({got}) has the wrong signature; it must take {len(expected)} positional "
-            f"arguments: step({', '.join(expected)}) (docs/model.md#strategy-contract)"
+            f"{kind} {name!r}: {label}({got}) has the wrong signature; it must take {len(expected)} positional "
+            f"arguments: {label}({', '.join(expected)}) (docs/model.md#strategy-contract)"
         )
 
 
@@ -114,6 +122,9 @@ class Strategy:
         draws: U[0,1) numbers per dog per step (``draws`` (M, draws)).
         scratch, iscratch: float and int scratch rows of length max(N, M) handed to each step.
         dogs: (fewest, most) dogs the strategy herds with; None for no upper limit.
+        walk: optional ``@njit`` function taking :data:`WALK_ARGS`: each dog's step towards the given targets
+            ``tx, ty``, by the strategy's own locomotion, into ``nbx, nby`` (its ``draws`` are the step's). The
+            environments' ``waypoint`` actions use it; a strategy without one walks straight at S_beta there.
         circles: optional viewer hook ``circles(scenario, params, sheep (F,N,2), centres (F,2)) ->
             [(label, radii (F,))]``: circles round the flock centre that ``animate`` and the replay draw.
         description: one line for ``shepherding strategies``.
@@ -128,6 +139,7 @@ class Strategy:
     scratch: int = 2
     iscratch: int = 2
     dogs: tuple[int, int | None] = (1, None)
+    walk: Any = None
     circles: Callable[..., Any] | None = None
     description: str = ""
     ref: str = field(default="", compare=False)  # how another process finds it again (set by the registry)
@@ -137,6 +149,8 @@ class Strategy:
         if not isinstance(self.name, str) or not self.name.strip():
             raise StrategyError(f"a strategy needs a non-empty name, got {self.name!r}")
         check_step("strategy", self.name, self.step, STRATEGY_ARGS)
+        if self.walk is not None:
+            check_step("strategy", self.name, self.walk, WALK_ARGS, "walk")
         if self.params is not None and not (isinstance(self.params, type) and dataclasses.is_dataclass(self.params)):
             raise StrategyError(f"strategy {self.name!r}: params must be a dataclass type, got {self.params!r}")
         for what in ("draws", "scratch", "iscratch"):

@@ -30,6 +30,7 @@ from shepherding.engine.jit import fconst, njit
 from shepherding.engine.rng import fill_uniform
 from shepherding.engine.world import (
     ACTION_TARGET,
+    ACTION_WAYPOINT,
     MODE_COLLECT,
     MODE_EXTERNAL,
     W_CELL,
@@ -47,6 +48,7 @@ from shepherding.engine.world import (
 # --- hooks, bound by engine.compose ------------------------------------------------------------------
 flock_step = None  # the flock's step (engine.contract.FLOCK_ARGS)
 dogs_step = None  # the strategy's step (engine.contract.STRATEGY_ARGS)
+dogs_walk = None  # the strategy's walk (engine.contract.WALK_ARGS), or straight_walk for one without
 FLOCK_DRAWS = 2  # U[0,1) draws per sheep before the dogs' draws
 FLOCK_LATE_DRAWS = 0  # ... and after them
 FLOCK_SCRATCH = 2  # float scratch rows of length N for the flock
@@ -57,26 +59,60 @@ DOG_ISCRATCH = 2  # int scratch rows of length max(N, M) for the strategy
 
 
 @njit
-def external_dogs(world, bx, by, actions, control, kind, nbx, nby, tx, ty, mode, chased):
+def straight_walk(world, params, flags, x, y, bx, by, ox, oy, cx, cy, spread, draws, tx, ty, nbx, nby):
+    """The walk of a strategy that defines none: straight to the target at S_beta, stopping on it."""
+    s_beta = world[W_S_BETA]
+    for j in range(bx.shape[0]):
+        dx = tx[j] - bx[j]
+        dy = ty[j] - by[j]
+        dist = math.sqrt(dx * dx + dy * dy)
+        if dist <= s_beta:
+            nbx[j] = tx[j]
+            nby[j] = ty[j]
+        else:
+            nbx[j] = bx[j] + dx * (s_beta / dist)
+            nby[j] = by[j] + dy * (s_beta / dist)
+
+
+@njit
+def external_dogs(world, sprm, sint, x, y, bx, by, ox, oy, cx, cy, spread, ud, actions, control, kind,
+                  nbx, nby, tx, ty, mode, chased):  # fmt: skip
     """Move the dogs under outside control (``control[j]``) by their actions (docs/environments.md#actions).
 
     ``kind`` 0 (velocity): ``actions[j]`` is a vector in the unit disc (a longer one is scaled back to length
     1) times S_beta. ``kind`` 1 (target): ``actions[j]`` is a point a, the position (a + 1/2) L (the field
-    [0, L] is a in [-1/2, 1/2]); the dog walks to it at S_beta and stops on it. Either way the dog stays within
-    the field grown by L/2 on every side, [-L/2, 3L/2]^2: room to get behind a sheep that left the field (the
-    goal lies on its edge). Its mode is ``MODE_EXTERNAL`` and its target the point it heads for.
+    [0, L] is a in [-1/2, 1/2]); the dog walks to it at S_beta and stops on it. ``kind`` 2 (waypoint): the
+    same point, which the dog heads for by the strategy's walk (``dogs_walk``: for the El-Fiqi dogs Eq. 3 and
+    the circular path, with this step's draws ``ud``), as the strategy's own dogs head for their targets.
+    Either way the dog stays within the field grown by L/2 on every side, [-L/2, 3L/2]^2: room to get behind
+    a sheep that left the field (the goal lies on its edge). Its mode is ``MODE_EXTERNAL`` and its target the
+    point it heads for.
     """
     s_beta = world[W_S_BETA]
     size = world[W_SIZE]
     half = fconst(size, 0.5) * size
     lo = -half
     hi = size + half
-    for j in range(bx.shape[0]):
+    n_dogs = bx.shape[0]
+    if kind == ACTION_WAYPOINT:
+        wtx = tx.copy()  # the other dogs keep the strategy's targets: the walk's dog-dog terms see them all
+        wty = ty.copy()
+        wbx = np.empty(n_dogs, dtype=bx.dtype)
+        wby = np.empty(n_dogs, dtype=bx.dtype)
+        for j in range(n_dogs):
+            if control[j]:
+                wtx[j] = actions[j, 0] * size + half
+                wty[j] = actions[j, 1] * size + half
+        dogs_walk(world, sprm, sint, x, y, bx, by, ox, oy, cx, cy, spread, ud, wtx, wty, wbx, wby)
+    for j in range(n_dogs):
         if not control[j]:
             continue
         ax = actions[j, 0]
         ay = actions[j, 1]
-        if kind == ACTION_TARGET:
+        if kind == ACTION_WAYPOINT:
+            gx, gy = wtx[j], wty[j]
+            px, py = wbx[j], wby[j]
+        elif kind == ACTION_TARGET:
             gx = ax * size + half
             gy = ay * size + half
             dx = gx - bx[j]
@@ -128,7 +164,8 @@ def step_env(world, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy, grid, 
     dogs_step(world, sprm, sint, x, y, vx, vy, bx, by, ox, oy, cx, cy, far, spread, ud, sscr, siscr,
               tx, ty, mode, chased, nbx, nby)  # fmt: skip
     if control.shape[0] > 0:
-        external_dogs(world, bx, by, actions, control, kind, nbx, nby, tx, ty, mode, chased)
+        external_dogs(world, sprm, sint, x, y, bx, by, ox, oy, cx, cy, spread, ud, actions, control, kind,
+                      nbx, nby, tx, ty, mode, chased)  # fmt: skip
     x[:] = nx
     y[:] = ny
     vx[:] = nvx

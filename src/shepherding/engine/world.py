@@ -39,6 +39,7 @@ MODE_EXTERNAL = -1  # a dog moved from outside (an action, the environments' ste
 # Kinds of outside action (docs/environments.md#actions)
 ACTION_VELOCITY = 0  # a vector in the unit disc, times S_beta
 ACTION_TARGET = 1  # a point of the field (normalised to [-1, 1]) the dog walks to at S_beta
+ACTION_WAYPOINT = 2  # a point (normalised as for ACTION_TARGET) the dog heads for by its strategy's walk
 
 
 def role_name(mode: int) -> str:

@@ -23,14 +23,14 @@ import numpy as np
 
 from shepherding.engine.contract import StrategyError
 from shepherding.engine.observe import goal_distance
-from shepherding.engine.world import ACTION_TARGET, ACTION_VELOCITY, WI_DEVERY
+from shepherding.engine.world import ACTION_TARGET, ACTION_VELOCITY, ACTION_WAYPOINT, WI_DEVERY
 from shepherding.kernels import pack, prepare
 from shepherding.limits import MAX_COORDINATE, MAX_SEED, MAX_THREADS, check_scenario, check_work
 from shepherding.params import check_choice, check_integer
 from shepherding.scenario import Scenario
 from shepherding.simulate import DTYPES, initial_state
 
-ACTIONS = {"velocity": ACTION_VELOCITY, "target": ACTION_TARGET}
+ACTIONS = {"velocity": ACTION_VELOCITY, "target": ACTION_TARGET, "waypoint": ACTION_WAYPOINT}
 MAX_ENVS = 1 << 20  # a hard limit: beyond it the state arrays alone pass gigabytes at N = 100
 MAX_REPEAT = 10_000
 SMALL_BATCH = 64  # below this many environments a core runs on one thread by default
@@ -49,8 +49,10 @@ class HerdingCore:
         scenario: the condition (model, N, M, speed ratio, pattern, density, profile, switches, strategy, ...),
             exactly as for :func:`shepherding.simulate`; its step cap ``max_steps`` truncates an episode.
         num_envs: B.
-        action: ``"velocity"`` (an action is a vector in the unit disc, times S_beta) or ``"target"`` (a point
-            of the field, normalised to [-1, 1], that the dog walks to at S_beta); docs/environments.md#actions.
+        action: ``"velocity"`` (an action is a vector in the unit disc, times S_beta), ``"target"`` (a point
+            of the field, normalised to [-1, 1], that the dog walks to at S_beta) or ``"waypoint"`` (the same
+            point, which the dog heads for as the strategy's dogs head for theirs: the El-Fiqi dog's Eq. 3 and
+            circular path); docs/environments.md#actions.
         dtype: the kernel's float type, ``"float64"`` (default) or ``"float32"``.
         threads: Numba threads for this core's calls (default: all cores; 1 below 64 environments, where
             waking the thread pool for every step costs more than it saves, and far more on a busy machine).
@@ -381,9 +383,7 @@ class HerdingCore:
 
     # --- the strategy as an expert ----------------------------------------------------------------------
 
-    def expert_positions(self) -> np.ndarray:
-        """(B, M, 2) where the scenario's strategy would move each dog in the next step (with the very random
-        draws that step will make), without taking the step."""
+    def _expert(self) -> tuple[np.ndarray, np.ndarray]:
         b, m = self.num_envs, self.n_dogs
         nbx = np.zeros((b, m), dtype=self.dtype)
         nby = np.zeros((b, m), dtype=self.dtype)
@@ -394,12 +394,24 @@ class HerdingCore:
                 r.world, r.fprm, r.fint, r.sprm, r.sint, self.x, self.y, self.vx, self.vy, self.bx, self.by,
                 self.ox, self.oy, self.rng_dynamics, nbx, nby, last,
             )  # fmt: skip
-        return np.stack([nbx, nby], axis=-1).astype(np.float64)
+        return np.stack([nbx, nby], axis=-1).astype(np.float64), last
+
+    def expert_positions(self) -> np.ndarray:
+        """(B, M, 2) where the scenario's strategy would move each dog in the next step (with the very random
+        draws that step will make), without taking the step."""
+        return self._expert()[0]
+
+    def expert_targets(self) -> np.ndarray:
+        """(B, M, 2) float64: the target P* the scenario's strategy heads each dog for in the next step."""
+        return self._expert()[1][..., :2].copy()
 
     def expert_actions(self) -> np.ndarray:
         """(B, M, 2) float32: the strategy's next move as an action of the core's kind. A velocity action is the
         step over S_beta, scaled back into the unit disc if longer (the El-Fiqi dog can step further than S_beta
-        when pushed or put back on its circular path); a target action is the position it moves to."""
+        when pushed or put back on its circular path); a target action is the position it moves to; a waypoint
+        action is its target P* (both normalised, clipped to [-1, 1])."""
+        if self.kind == ACTION_WAYPOINT:
+            return np.clip(self.expert_targets() / self.size - 0.5, -1.0, 1.0).astype(np.float32)
         nxt = self.expert_positions()
         if self.kind == ACTION_TARGET:
             return np.clip(nxt / self.size - 0.5, -1.0, 1.0).astype(np.float32)

@@ -191,7 +191,7 @@ class HerdingEnv(RecordsEpisode, gym.Env):
         observation: ``"features"`` (default), ``"positions"`` or ``"grid"`` (docs/environments.md#observations).
         k_nearest: features: how many nearest sheep each dog sees (default 5).
         grid_size: grid: the image's side in cells (default 64).
-        action: ``"velocity"`` (default) or ``"target"`` (docs/environments.md#actions).
+        action: ``"velocity"`` (default), ``"target"`` or ``"waypoint"`` (docs/environments.md#actions).
         reward: None (the default reward), a dict of :class:`~shepherding.envs.rewards.RewardParams` fields, or
             ``fn(transition) -> (1,)``.
         action_repeat: kernel steps per ``step()``, holding the action (default 1).

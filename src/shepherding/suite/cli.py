@@ -44,7 +44,7 @@ def build_command(name, definition, out, workers) -> None:
                    "(observations -> actions); repeatable (docs/suite.md#policies).")  # fmt: skip
 @click.option("--observation", type=click.Choice(["features", "positions", "grid"]), default="features",
               show_default=True, help="The policies' observation kind (as trained).")  # fmt: skip
-@click.option("--action", type=click.Choice(["velocity", "target"]), default="velocity", show_default=True,
+@click.option("--action", type=click.Choice(["velocity", "target", "waypoint"]), default="velocity", show_default=True,
               help="The policies' action kind (as trained).")  # fmt: skip
 @click.option("--action-repeat", type=click.IntRange(1, 1000), default=1, show_default=True,
               help="Steps per policy decision (as trained).")  # fmt: skip

@@ -34,7 +34,7 @@ from shepherding.experiments.spec import ExperimentSpec
 from shepherding.suite.format import Suite, SuiteError
 
 OBSERVATIONS = ("features", "positions", "grid")
-ACTIONS = ("velocity", "target")
+ACTIONS = ("velocity", "target", "waypoint")  # docs/environments.md#actions
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
 
 

@@ -239,6 +239,14 @@ def step(world, params, flags, x, y, vx, vy, bx, by, ox, oy, cx, cy, far, spread
     circular_path(world, params, flags, bx, by, nbx, nby, tx, ty, cx, cy, spread)
 
 
+@njit
+def walk(world, params, flags, x, y, bx, by, ox, oy, cx, cy, spread, draws, tx, ty, nbx, nby):
+    """The dogs' step towards given targets P*: Eq. 3 and the circular path, as :func:`step` moves them towards
+    the targets it chooses (the environments' ``waypoint`` actions)."""
+    move(world, params, flags, bx, by, ox, oy, draws, tx, ty, nbx, nby)
+    circular_path(world, params, flags, bx, by, nbx, nby, tx, ty, cx, cy, spread)
+
+
 def circles(sc: Any, params: Any, sheep: np.ndarray, centres: np.ndarray) -> list[tuple[str, np.ndarray]]:
     """The circles of docs/model.md#circular-path round Gamma: R1 (flock radius), R1+R2 (the banned zone; the
     driving point lies on it) and the outer circle the dogs travel on: max(furthest sheep, R1) + R2 + R3
@@ -267,6 +275,7 @@ STRATEGY = Strategy(
     draws=2,
     scratch=0,
     iscratch=2,
+    walk=walk,
     circles=circles,
     description="the paper's dogs: collect/drive, task manager and formation, circular path (docs/model.md#elfiqi)",
 )
