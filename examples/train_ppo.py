@@ -1,6 +1,6 @@
 """Train Stable-Baselines3 PPO (CPU) to herd 10 sheep with one dog, and compare it with the El-Fiqi dog.
 
-    python examples/train_ppo.py                    # the full run (at most about 25 minutes on 2 cores)
+    python examples/train_ppo.py                    # the full run (about 16 minutes on 2 cores)
     python examples/train_ppo.py --quick --out /tmp/ppo   # a smoke test (seconds)
     python examples/train_ppo.py --publish          # also copy the curve and results into docs/
 
@@ -8,7 +8,9 @@ The task is the paper's P1 condition with 10 sheep and speed ratio 1.5 (S_beta /
 vector environment (``HerdingVectorEnv``: all environments in one kernel call) through
 :class:`shepherding.envs.sb3.SB3VecEnv`; the observation is ``features`` with ``--k-nearest`` 10 (with 10
 sheep the dog sees every one, relative to itself: 34 numbers; ``--frame-stack`` stacks the last few), the
-action the dog's velocity (default), held for ``--action-repeat`` kernel steps. The reward is the library's
+action a waypoint (default: the point P* the dog heads for, moving as the paper's dog moves, by Eq. 3 and the
+circular path; docs/environments.md#actions) or, with ``--action``, the dog's velocity or a target it walks to
+straight (both held to S_beta), held for ``--action-repeat`` kernel steps. The reward is the library's
 default with each sheep's distance to the goal counted at most ``--distance-cap`` times L (0.6: 30), so a
 sheep that has walked off stops costing reward and a lost episode's return stays bounded. Training episodes are cut at
 ``--train-max-steps`` kernel steps and start from run seeds that the environments' own generators draw (seeded
@@ -51,10 +53,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--seed", type=int, default=0, help="seed of PPO's torch/numpy draws and of the training runs")
     p.add_argument("--quick", action="store_true", help="smoke test: a few hundred timesteps, small batches")
     p.add_argument("--publish", action="store_true", help="copy the curve and results.json into docs/")
-    p.add_argument("--time-limit", type=float, default=22.0, help="stop training after this many minutes (default 22)")
+    p.add_argument("--time-limit", type=float, default=15.0, help="stop training after this many minutes (default 15)")
     p.add_argument("--action-repeat", type=int, default=8, help="kernel steps per decision (default 8)")
     p.add_argument(
-        "--action", choices=("velocity", "target"), default="velocity", help="action kind (default velocity)"
+        "--action",
+        choices=("waypoint", "velocity", "target"),
+        default="waypoint",
+        help="action kind (default waypoint)",
     )
     p.add_argument("--success-bonus", type=float, default=10.0, help="reward on success (default 10, the library's)")
     p.add_argument(
