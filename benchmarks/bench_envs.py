@@ -2,6 +2,7 @@
 and against the closed-loop kernel (``simulate``), all measured in this one run.
 
     python benchmarks/bench_envs.py [--envs 1024] [--sheep 100] [--steps 40] [--repeats 3] [--threads 2]
+                                    [--dtype float64]
 
 Random velocity actions (one dog), ``features`` observations, the default reward, next-step autoreset. Each
 figure is env-steps per second, the median of ``--repeats`` timed rounds of ``--steps`` vector steps, after one
@@ -27,7 +28,9 @@ from shepherding.envs import ENV_ID
 
 
 def native_rate(args: argparse.Namespace) -> list[float]:
-    env = gym.make_vec(ENV_ID, num_envs=args.envs, vectorization_mode="vector_entry_point", n_sheep=args.sheep)
+    env = gym.make_vec(
+        ENV_ID, num_envs=args.envs, vectorization_mode="vector_entry_point", n_sheep=args.sheep, dtype=args.dtype
+    )
     env.reset(seed=0)
     env.action_space.seed(0)
     actions = [env.action_space.sample() for _ in range(args.steps)]
@@ -43,7 +46,7 @@ def native_rate(args: argparse.Namespace) -> list[float]:
 
 def sync_rate(args: argparse.Namespace) -> list[float]:
     n_envs = args.sync_envs
-    env = gym.make_vec(ENV_ID, num_envs=n_envs, vectorization_mode="sync", n_sheep=args.sheep)
+    env = gym.make_vec(ENV_ID, num_envs=n_envs, vectorization_mode="sync", n_sheep=args.sheep, dtype=args.dtype)
     env.reset(seed=0)
     env.action_space.seed(0)
     steps = max(2, args.steps // 4)
@@ -65,7 +68,7 @@ def closed_loop_rate(args: argparse.Namespace) -> list[float]:
     seeds = range(args.envs)
     rates = []
     for r in range(args.repeats + 1):
-        res = simulate(sc, seeds)
+        res = simulate(sc, seeds, dtype=args.dtype)
         if r:
             rates.append(int(res.steps.sum()) / float(res.wall_time.sum()))
     return rates
@@ -79,10 +82,11 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=40, help="vector steps per timed round")
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--threads", type=int, default=None, help="Numba threads (default: all cores)")
+    p.add_argument("--dtype", choices=("float64", "float32"), default="float64", help="the kernels' float type")
     args = p.parse_args()
     if args.threads:
         numba.set_num_threads(args.threads)
-    print(f"N={args.sheep}, one dog, random actions, features; {numba.get_num_threads()} threads")
+    print(f"N={args.sheep}, one dog, random actions, features, {args.dtype}; {numba.get_num_threads()} threads")
     native = native_rate(args)
     sync = sync_rate(args)
     closed = closed_loop_rate(args)

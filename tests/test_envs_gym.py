@@ -47,11 +47,12 @@ def test_environments_match_sync_vector_env(mode, observation):
     check_environments_match(native, sync, num_steps=120, seed=11, info_comparison="equivalence")
 
 
+@pytest.mark.parametrize("action", ["target", "waypoint"])
 @pytest.mark.parametrize("mode", ["NextStep", "SameStep"])
-def test_native_vector_env_steps_as_sync_vector_env_does_with_many_envs(mode):
+def test_native_vector_env_steps_as_sync_vector_env_does_with_many_envs(mode, action):
     """check_environments_match needs one environment (it tests ``terminated`` as a truth value); with eight,
     compare every output of every step, through episodes that end (success and the cap) and autoresets."""
-    kw = dict(n_sheep=10, max_steps=80, action="target")
+    kw = dict(n_sheep=10, max_steps=80, action=action)
     native = gym.make_vec(ENV_ID, num_envs=8, vectorization_mode="vector_entry_point", autoreset_mode=mode, **kw)
     sync = gym.make_vec(ENV_ID, num_envs=8, vectorization_mode="sync", vector_kwargs={"autoreset_mode": mode}, **kw)
     a, b = native.reset(seed=5), sync.reset(seed=5)

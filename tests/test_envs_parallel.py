@@ -39,6 +39,15 @@ def test_pettingzoo_api_and_seed_tests(n_dogs: int) -> None:
     assert env.agents == []  # the last episode was truncated at the cap
 
 
+def test_pettingzoo_api_with_waypoint_actions() -> None:
+    """The third action kind behind the same API (three dogs, the El-Fiqi walk with dog-dog repulsion)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        parallel_api_test(make(3, action="waypoint"), num_cycles=100)
+        parallel_seed_test(lambda: make(3, action="waypoint"), num_cycles=100)
+    assert pettingzoo_warnings(caught) == []
+
+
 def test_spaces_observations_and_truncation() -> None:
     env = make(3)
     obs, infos = env.reset(seed=1)
