@@ -9,6 +9,7 @@ import random
 import signal
 import subprocess
 import sys
+import textwrap
 import threading
 import time
 from pathlib import Path
@@ -352,6 +353,26 @@ def test_ctrl_c_stops_reproduce(tmp_path):
     assert "Traceback" not in err and last.startswith("shepherding: interrupted by SIGINT")
     assert f"stored in {out / 'exp1'}" in last and "run the same command again to resume" in last
     assert not _wait_gone(proc.pid) and not (out / "report").exists()
+
+
+def test_an_interrupted_command_exits_even_if_a_thread_hangs():
+    """After a sweep stopped by a signal, a thread that never ends (a process pool's manager thread blocked on a
+    worker killed mid-message did once, in CI) must not keep the process from exiting with the signal's code."""
+    code = textwrap.dedent("""
+        import sys, threading
+        from shepherding import cli
+        from shepherding.experiments.interrupt import SweepInterrupted
+
+        def stopped(*args, **kwargs):
+            raise SweepInterrupted("interrupted by SIGINT: 3/10 runs stored in here (3 this session)", 2)
+
+        cli.app.main = stopped
+        threading.Thread(target=threading.Event().wait).start()  # never ends, and is not a daemon
+        sys.exit(cli.main())
+    """)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 130, proc.stderr
+    assert proc.stderr.strip() == "shepherding: interrupted by SIGINT: 3/10 runs stored in here (3 this session)"
 
 
 def test_two_concurrent_sweeps_store_each_run_once(spec_file, reference, tmp_path):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import sys
+import threading
 import time
 
 import click
@@ -435,11 +436,25 @@ def main(argv: list[str] | None = None) -> int:
     except SweepInterrupted as e:  # Ctrl-C or SIGTERM during a sweep: finished chunks are stored
         _SweepProgress.stop()
         print(f"shepherding: {e}", file=sys.stderr)
+        if argv is None:  # the process's own command line: never end a caller's process (tests, notebooks)
+            _exit_now_if_a_thread_hangs(e.exit_code)
         return e.exit_code
     except KeyboardInterrupt:
         print("shepherding: interrupted", file=sys.stderr)
         return 130
     return 0
+
+
+def _exit_now_if_a_thread_hangs(code: int) -> None:
+    """End the process at once if a thread other than the main one is still running after a sweep stopped by a
+    signal. Every finished run is stored by then and the message is out, but interpreter exit waits for every
+    such thread: a process pool's manager thread can stay blocked on a worker killed in the middle of a
+    message, and the process would hang instead of stopping within seconds (seen once in CI)."""
+    alive = [t for t in threading.enumerate() if t is not threading.main_thread() and not t.daemon and t.is_alive()]
+    if alive:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
 
 
 if __name__ == "__main__":

@@ -290,6 +290,15 @@ def _terminate(pool: ProcessPoolExecutor) -> None:
     """Cancel the queued chunks and end the workers now (a running chunk cannot be cancelled otherwise)."""
     procs = list((getattr(pool, "_processes", None) or {}).values())  # before shutdown(), which forgets them
     manager = getattr(pool, "_executor_manager_thread", None)
+    calls = getattr(pool, "_call_queue", None)
+    if calls is not None:
+        # The queue's feeder thread may be writing a chunk into the pipe when the workers die, and would then
+        # block for good (nobody reads the rest), and with it the manager thread, which joins the feeder as it
+        # ends, and interpreter exit, which joins the manager. So the manager does not wait for the feeder, and
+        # our end of the pipe is closed once the workers are gone, failing the feeder's write instead (CPython
+        # does the same for a pool whose worker died: gh-94777). The CLI also ends a process whose threads
+        # still hang after a signal (cli._exit_now_if_a_thread_hangs).
+        calls.cancel_join_thread()
     pool.shutdown(wait=False, cancel_futures=True)
     for p in procs:
         p.terminate()
@@ -298,6 +307,10 @@ def _terminate(pool: ProcessPoolExecutor) -> None:
         if p.is_alive():
             p.kill()
             p.join(5)
+    reader = getattr(calls, "_reader", None)
+    if reader is not None:
+        with contextlib.suppress(OSError):
+            reader.close()
     if manager is not None:  # it sees the workers gone and ends; else interpreter exit would wait for it
         manager.join(10)
 
