@@ -446,12 +446,15 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _exit_now_if_a_thread_hangs(code: int) -> None:
-    """End the process at once if a thread other than the main one is still running after a sweep stopped by a
-    signal. Every finished run is stored by then and the message is out, but interpreter exit waits for every
-    such thread: a process pool's manager thread can stay blocked on a worker killed in the middle of a
-    message, and the process would hang instead of stopping within seconds (seen once in CI)."""
+    """End the process at once if a thread other than the main one, or a child process, is still running after a
+    sweep stopped by a signal. Every finished run is stored by then and the message is out, but interpreter exit
+    waits for every such thread and child: a process pool's manager thread can stay blocked on a worker killed
+    in the middle of a message, and the process would hang instead of stopping within seconds (a process hung
+    so once in CI, after its last message)."""
+    import multiprocessing
+
     alive = [t for t in threading.enumerate() if t is not threading.main_thread() and not t.daemon and t.is_alive()]
-    if alive:
+    if alive or multiprocessing.active_children():
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(code)
