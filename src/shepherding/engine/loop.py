@@ -58,20 +58,22 @@ DOG_SCRATCH = 2  # float scratch rows of length max(N, M) for the strategy
 DOG_ISCRATCH = 2  # int scratch rows of length max(N, M) for the strategy
 
 
+@njit(inline="always")
+def _walk_to(bx, by, gx, gy, s_beta):
+    """One dog's step straight towards (gx, gy) at S_beta, stopping on it."""
+    dx = gx - bx
+    dy = gy - by
+    dist = math.sqrt(dx * dx + dy * dy)
+    if dist <= s_beta:
+        return gx, gy
+    return bx + dx * (s_beta / dist), by + dy * (s_beta / dist)
+
+
 @njit
 def straight_walk(world, params, flags, x, y, bx, by, ox, oy, cx, cy, spread, draws, tx, ty, nbx, nby):
-    """The walk of a strategy that defines none: straight to the target at S_beta, stopping on it."""
-    s_beta = world[W_S_BETA]
+    """The walk of a strategy that defines none: straight to the target at S_beta, as a target action."""
     for j in range(bx.shape[0]):
-        dx = tx[j] - bx[j]
-        dy = ty[j] - by[j]
-        dist = math.sqrt(dx * dx + dy * dy)
-        if dist <= s_beta:
-            nbx[j] = tx[j]
-            nby[j] = ty[j]
-        else:
-            nbx[j] = bx[j] + dx * (s_beta / dist)
-            nby[j] = by[j] + dy * (s_beta / dist)
+        nbx[j], nby[j] = _walk_to(bx[j], by[j], tx[j], ty[j], world[W_S_BETA])
 
 
 @njit
@@ -115,14 +117,7 @@ def external_dogs(world, sprm, sint, x, y, bx, by, ox, oy, cx, cy, spread, ud, a
         elif kind == ACTION_TARGET:
             gx = ax * size + half
             gy = ay * size + half
-            dx = gx - bx[j]
-            dy = gy - by[j]
-            dist = math.sqrt(dx * dx + dy * dy)
-            if dist <= s_beta:
-                px, py = gx, gy
-            else:
-                px = bx[j] + dx * (s_beta / dist)
-                py = by[j] + dy * (s_beta / dist)
+            px, py = _walk_to(bx[j], by[j], gx, gy, s_beta)
         else:
             r2 = ax * ax + ay * ay
             if r2 > fconst(size, 1.0):
