@@ -161,12 +161,14 @@ def step_env(world, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy, grid, 
     if control.shape[0] > 0:
         external_dogs(world, sprm, sint, x, y, bx, by, ox, oy, cx, cy, spread, ud, actions, control, kind,
                       nbx, nby, tx, ty, mode, chased)  # fmt: skip
-    x[:] = nx
-    y[:] = ny
-    vx[:] = nvx
-    vy[:] = nvy
-    bx[:] = nbx
-    by[:] = nby
+    for i in range(n):  # loops, not slice assignments: those compile a shape-mismatch error path (seconds)
+        x[i] = nx[i]
+        y[i] = ny[i]
+        vx[i] = nvx[i]
+        vy[i] = nvy[i]
+    for j in range(n_dogs):
+        bx[j] = nbx[j]
+        by[j] = nby[j]
 
 
 @njit
@@ -300,8 +302,10 @@ def run_batch(t_end, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, 
     """Run every environment of the batch up to step ``t_end`` (or its end), in parallel over environments."""
     actions, control, last = _closed_loop(x)
     for e in nb.prange(x.shape[0]):
-        run_env(e, t_end, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy, rng_dyn, rng_disp,
-                steps, success, in_goal, bad, collect, drive, disp,
+        # np.int64(e): the parallel loop's index is unsigned, the typing pass's signed, and Numba would compile
+        # run_env (seconds) once for each
+        run_env(np.int64(e), t_end, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy,
+                rng_dyn, rng_disp, steps, success, in_goal, bad, collect, drive, disp,
                 record, rec_sheep, rec_dogs, rec_mode, rec_target, rec_chased, actions, control, 0, last)  # fmt: skip
 
 
@@ -357,7 +361,7 @@ def advance_batch(world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox,
     rec_chased = np.zeros((0, 0, n_dogs), dtype=np.int32)
     for e in nb.prange(x.shape[0]):
         if active[e]:
-            run_env(e, steps[e] + 1, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy,
+            run_env(np.int64(e), steps[e] + 1, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy,
                     rng_dyn, rng_disp, steps, success, in_goal, bad, collect, drive, disp,
                     False, rec_sheep, rec_dogs, rec_mode, rec_target, rec_chased,
                     actions, control, kind, last)  # fmt: skip
