@@ -29,8 +29,8 @@ CHROMIUM_ARGS = [
 def pytest_sessionstart(session: pytest.Session) -> None:
     """Compile the built-in kernels the suite runs, several at once (one per core), before the first test needs
     one: each compiles single-threaded in a child process, and the tests then load them from Numba's cache."""
-    if os.environ.get("SHEPHERDING_NO_WARMUP") == "1":
-        return
+    if os.environ.get("SHEPHERDING_NO_WARMUP") == "1" or os.environ.get("PYTEST_XDIST_WORKER"):
+        return  # under pytest-xdist the controller compiles them once, before its workers start
     from shepherding import Scenario
     from shepherding.kernels import compile_missing
 
