@@ -6,11 +6,15 @@ and against the closed-loop kernel (``simulate``), all measured in this one run.
 
 Random velocity actions (one dog), ``features`` observations, the default reward, next-step autoreset. Each
 figure is env-steps per second, the median of ``--repeats`` timed rounds of ``--steps`` vector steps, after one
-warm-up round. A step's cost changes as an episode goes on (the flock gathers or scatters), so the closed loop
-covers the same window: the same number of environments from the same start states, with the El-Fiqi dog, for
-as many steps as the other side's rounds together (``simulate`` with that step cap; its kernel time).
+warm-up round. The three sides take turns, a round each, so that a slow spell of a shared machine falls on all
+of them; each ratio is the median of the rounds' ratios. A step's cost changes as an episode goes on (the flock
+gathers or scatters), so the closed loop covers the same window: the same number of environments from the same
+start states, with the El-Fiqi dog, for as many steps as the other side's rounds together (``simulate`` with
+that step cap; its kernel time).
 
-Targets (docs/environments.md#performance): native >= 20x SyncVectorEnv, native >= 50% of the closed loop.
+Targets (docs/environments.md#performance): native >= 20x SyncVectorEnv, native >= 50% of the closed loop. The
+last line, the closed loop over SyncVectorEnv, is what the kernel alone makes of the same window. The native env
+steps the same kernel, one step a call, and adds its observation and reward, so its ratio stays near that one.
 """
 
 from __future__ import annotations
@@ -27,51 +31,50 @@ from shepherding import Scenario, simulate
 from shepherding.envs import ENV_ID
 
 
-def native_rate(args: argparse.Namespace) -> list[float]:
-    env = gym.make_vec(
-        ENV_ID, num_envs=args.envs, vectorization_mode="vector_entry_point", n_sheep=args.sheep, dtype=args.dtype
-    )
-    env.reset(seed=0)
-    env.action_space.seed(0)
-    actions = [env.action_space.sample() for _ in range(args.steps)]
-    rates = []
-    for r in range(args.repeats + 1):
+class Native:
+    """The native vector env: one round is ``--steps`` vector steps of 1,024 environments."""
+
+    def __init__(self, args: argparse.Namespace) -> None:
+        self.env = gym.make_vec(
+            ENV_ID, num_envs=args.envs, vectorization_mode="vector_entry_point", n_sheep=args.sheep, dtype=args.dtype
+        )
+        self.env.reset(seed=0)
+        self.env.action_space.seed(0)
+        self.actions = [self.env.action_space.sample() for _ in range(args.steps)]
+        self.n = args.envs
+
+    def round(self) -> float:
         start = time.perf_counter()
-        for a in actions:
-            env.step(a)
-        if r:  # round 0 warms up
-            rates.append(args.envs * args.steps / (time.perf_counter() - start))
-    return rates
+        for a in self.actions:
+            self.env.step(a)
+        return self.n * len(self.actions) / (time.perf_counter() - start)
 
 
-def sync_rate(args: argparse.Namespace) -> list[float]:
-    n_envs = args.sync_envs
-    env = gym.make_vec(ENV_ID, num_envs=n_envs, vectorization_mode="sync", n_sheep=args.sheep, dtype=args.dtype)
-    env.reset(seed=0)
-    env.action_space.seed(0)
-    steps = max(2, args.steps // 4)
-    actions = [env.action_space.sample() for _ in range(steps)]
-    rates = []
-    for r in range(args.repeats + 1):
-        start = time.perf_counter()
-        for a in actions:
-            env.step(a)
-        if r:
-            rates.append(n_envs * steps / (time.perf_counter() - start))
-    return rates
+class Sync(Native):
+    """Gymnasium's SyncVectorEnv over the single env: a quarter as many steps per round (it is that much slower)."""
+
+    def __init__(self, args: argparse.Namespace) -> None:
+        self.env = gym.make_vec(
+            ENV_ID, num_envs=args.sync_envs, vectorization_mode="sync", n_sheep=args.sheep, dtype=args.dtype
+        )
+        self.env.reset(seed=0)
+        self.env.action_space.seed(0)
+        self.actions = [self.env.action_space.sample() for _ in range(max(2, args.steps // 4))]
+        self.n = args.sync_envs
 
 
-def closed_loop_rate(args: argparse.Namespace) -> list[float]:
+class ClosedLoop:
     """The kernel's own time (``Results.wall_time``: the episode loop, not the initial states, which the other two
     sides do not time either: they are reset once before the timed rounds)."""
-    sc = Scenario(n_sheep=args.sheep, max_steps=args.steps * (args.repeats + 1))
-    seeds = range(args.envs)
-    rates = []
-    for r in range(args.repeats + 1):
-        res = simulate(sc, seeds, dtype=args.dtype)
-        if r:
-            rates.append(int(res.steps.sum()) / float(res.wall_time.sum()))
-    return rates
+
+    def __init__(self, args: argparse.Namespace) -> None:
+        self.scenario = Scenario(n_sheep=args.sheep, max_steps=args.steps * (args.repeats + 1))
+        self.seeds = range(args.envs)
+        self.dtype = args.dtype
+
+    def round(self) -> float:
+        res = simulate(self.scenario, self.seeds, dtype=self.dtype)
+        return int(res.steps.sum()) / float(res.wall_time.sum())
 
 
 def main() -> None:
@@ -87,20 +90,30 @@ def main() -> None:
     if args.threads:
         numba.set_num_threads(args.threads)
     print(f"N={args.sheep}, one dog, random actions, features, {args.dtype}; {numba.get_num_threads()} threads")
-    native = native_rate(args)
-    sync = sync_rate(args)
-    closed = closed_loop_rate(args)
-    rows = [
-        (f"native vector env ({args.envs} envs)", native),
-        (f"SyncVectorEnv over HerdingEnv ({args.sync_envs} envs)", sync),
-        (f"closed-loop kernel, simulate ({args.envs} runs)", closed),
-    ]
-    for name, rates in rows:
-        print(f"{name:<48} {statistics.median(rates):>12,.0f} env-steps/s   (rounds: "
-              + ", ".join(f"{r:,.0f}" for r in rates) + ")")  # fmt: skip
-    n, s, c = (statistics.median(r) for r in (native, sync, closed))
-    print(f"native / SyncVectorEnv: {n / s:.1f}x   (target >= 20x)")
-    print(f"native / closed loop:   {n / c:.0%}   (target >= 50%)")
+    sides = {
+        f"native vector env ({args.envs} envs)": Native(args),
+        f"SyncVectorEnv over HerdingEnv ({args.sync_envs} envs)": Sync(args),
+        f"closed-loop kernel, simulate ({args.envs} runs)": ClosedLoop(args),
+    }
+    rates: dict[str, list[float]] = {name: [] for name in sides}
+    for r in range(args.repeats + 1):  # the sides take turns, so a slow spell of the machine hits all three
+        for name, side in sides.items():
+            rate = side.round()
+            if r:  # round 0 warms up
+                rates[name].append(rate)
+    for name, got in rates.items():
+        print(f"{name:<48} {statistics.median(got):>12,.0f} env-steps/s   (rounds: "
+              + ", ".join(f"{v:,.0f}" for v in got) + ")")  # fmt: skip
+    native, sync, closed = rates.values()
+    over_sync = [n / s for n, s in zip(native, sync, strict=True)]
+    over_closed = [n / c for n, c in zip(native, closed, strict=True)]
+    print(f"native / SyncVectorEnv: {statistics.median(over_sync):.1f}x   (target >= 20x; rounds: "
+          + ", ".join(f"{v:.1f}x" for v in over_sync) + ")")  # fmt: skip
+    print(f"native / closed loop:   {statistics.median(over_closed):.0%}   (target >= 50%; rounds: "
+          + ", ".join(f"{v:.0%}" for v in over_closed) + ")")  # fmt: skip
+    closed_over_sync = [c / s for c, s in zip(closed, sync, strict=True)]
+    print(f"closed loop / SyncVectorEnv: {statistics.median(closed_over_sync):.1f}x   (rounds: "
+          + ", ".join(f"{v:.1f}x" for v in closed_over_sync) + ")")  # fmt: skip
 
 
 if __name__ == "__main__":
