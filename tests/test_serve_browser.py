@@ -75,6 +75,19 @@ def test_page_loads_starts_and_steps(browser_page, server):
     assert browser_page.errors == []
 
 
+# How many of the recorded frames follow the one before by a single step, from a given step on: a busy machine
+# drops frames (the page draws the newest), so a test waits for enough of them rather than for a step count.
+SINGLE_STEPS = """(from) => { const f = window.__frames; let n = 0;
+  for (let i = 1; i < f.length; i++) if (f[i].step === f[i - 1].step + 1 && f[i - 1].step >= from) n++;
+  return n; }"""
+
+
+def wait_single_steps(page, after_step, count, min_step=0):
+    page.wait_for_function(
+        f"live.frame.step >= {min_step} && ({SINGLE_STEPS})({after_step}) >= {count}", timeout=60_000
+    )
+
+
 def dog_step_lengths(recorded, after_step=-1):
     """Lengths of the dogs' single steps (consecutive frames one step apart), after a given step."""
     out = []
@@ -97,11 +110,11 @@ def test_raising_the_speed_ratio_mid_run_lengthens_the_dogs_steps(browser_page, 
     wait_config(page, "speed_ratio", 1)
     page.select_option("#speed", "60")
     page.click("#run")
-    page.wait_for_function("live.frame.step >= 50", timeout=20_000)
+    wait_single_steps(page, 0, 25, min_step=50)  # the slow steps below leave out the last few before the change
     set_control(page, "speed_ratio", 3)
     wait_config(page, "speed_ratio", 3)
     changed_at = page.evaluate("live.frame.step")  # the change applies from the next step the server takes
-    page.wait_for_function(f"live.frame.step >= {changed_at + 40}", timeout=20_000)
+    wait_single_steps(page, changed_at, 20, min_step=changed_at + 40)
     send(page, {"type": "pause"})
     recorded = frames(page)
     slow = dog_step_lengths([f for f in recorded if f["step"] < changed_at - 2])
