@@ -42,6 +42,12 @@ def pytest_sessionstart(session: pytest.Session) -> None:
     compile_missing(jobs, workers=os.cpu_count() or 2)
 
 
+def pytest_xdist_auto_num_workers(config: pytest.Config) -> int:
+    """``-n auto`` (the default run): one worker per core, at most 8. Each worker imports Numba and its tests
+    start kernels and sweeps on every core, so more workers than that only crowd a big machine."""
+    return max(1, min(os.cpu_count() or 1, 8))
+
+
 ARTIFACTS = Path(os.environ.get("SHEPHERDING_TEST_ARTIFACTS", Path(__file__).parent / "artifacts"))
 
 
