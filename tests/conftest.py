@@ -42,6 +42,7 @@ def pytest_sessionstart(session: pytest.Session) -> None:
     compile_missing(jobs, workers=os.cpu_count() or 2)
 
 
+@pytest.hookimpl(optionalhook=True)  # a hook of pytest-xdist: no error where it is not installed
 def pytest_xdist_auto_num_workers(config: pytest.Config) -> int:
     """``-n auto`` (the default run): one worker per core, at most 8. Each worker imports Numba and its tests
     start kernels and sweeps on every core, so more workers than that only crowd a big machine."""
