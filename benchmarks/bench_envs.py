@@ -31,36 +31,22 @@ from shepherding import Scenario, simulate
 from shepherding.envs import ENV_ID
 
 
-class Native:
-    """The native vector env: one round is ``--steps`` vector steps of 1,024 environments."""
+class VectorEnv:
+    """A Gymnasium vector env of ``n`` environments, ``mode`` "vector_entry_point" (the native env) or "sync"
+    (SyncVectorEnv over the single env); one round is ``steps`` vector steps of random actions."""
 
-    def __init__(self, args: argparse.Namespace) -> None:
-        self.env = gym.make_vec(
-            ENV_ID, num_envs=args.envs, vectorization_mode="vector_entry_point", n_sheep=args.sheep, dtype=args.dtype
-        )
+    def __init__(self, args: argparse.Namespace, mode: str, n: int, steps: int) -> None:
+        self.env = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode=mode, n_sheep=args.sheep, dtype=args.dtype)
         self.env.reset(seed=0)
         self.env.action_space.seed(0)
-        self.actions = [self.env.action_space.sample() for _ in range(args.steps)]
-        self.n = args.envs
+        self.actions = [self.env.action_space.sample() for _ in range(steps)]
+        self.n = n
 
     def round(self) -> float:
         start = time.perf_counter()
         for a in self.actions:
             self.env.step(a)
         return self.n * len(self.actions) / (time.perf_counter() - start)
-
-
-class Sync(Native):
-    """Gymnasium's SyncVectorEnv over the single env: a quarter as many steps per round (it is that much slower)."""
-
-    def __init__(self, args: argparse.Namespace) -> None:
-        self.env = gym.make_vec(
-            ENV_ID, num_envs=args.sync_envs, vectorization_mode="sync", n_sheep=args.sheep, dtype=args.dtype
-        )
-        self.env.reset(seed=0)
-        self.env.action_space.seed(0)
-        self.actions = [self.env.action_space.sample() for _ in range(max(2, args.steps // 4))]
-        self.n = args.sync_envs
 
 
 class ClosedLoop:
@@ -91,8 +77,11 @@ def main() -> None:
         numba.set_num_threads(args.threads)
     print(f"N={args.sheep}, one dog, random actions, features, {args.dtype}; {numba.get_num_threads()} threads")
     sides = {
-        f"native vector env ({args.envs} envs)": Native(args),
-        f"SyncVectorEnv over HerdingEnv ({args.sync_envs} envs)": Sync(args),
+        f"native vector env ({args.envs} envs)": VectorEnv(args, "vector_entry_point", args.envs, args.steps),
+        # a quarter as many steps a round: it is that much slower
+        f"SyncVectorEnv over HerdingEnv ({args.sync_envs} envs)": VectorEnv(
+            args, "sync", args.sync_envs, max(2, args.steps // 4)
+        ),
         f"closed-loop kernel, simulate ({args.envs} runs)": ClosedLoop(args),
     }
     rates: dict[str, list[float]] = {name: [] for name in sides}
@@ -105,15 +94,15 @@ def main() -> None:
         print(f"{name:<48} {statistics.median(got):>12,.0f} env-steps/s   (rounds: "
               + ", ".join(f"{v:,.0f}" for v in got) + ")")  # fmt: skip
     native, sync, closed = rates.values()
-    over_sync = [n / s for n, s in zip(native, sync, strict=True)]
-    over_closed = [n / c for n, c in zip(native, closed, strict=True)]
-    print(f"native / SyncVectorEnv: {statistics.median(over_sync):.1f}x   (target >= 20x; rounds: "
-          + ", ".join(f"{v:.1f}x" for v in over_sync) + ")")  # fmt: skip
-    print(f"native / closed loop:   {statistics.median(over_closed):.0%}   (target >= 50%; rounds: "
-          + ", ".join(f"{v:.0%}" for v in over_closed) + ")")  # fmt: skip
-    closed_over_sync = [c / s for c, s in zip(closed, sync, strict=True)]
-    print(f"closed loop / SyncVectorEnv: {statistics.median(closed_over_sync):.1f}x   (rounds: "
-          + ", ".join(f"{v:.1f}x" for v in closed_over_sync) + ")")  # fmt: skip
+    ratio("native / SyncVectorEnv:", native, sync, "{:.1f}x", "target >= 20x; ")
+    ratio("native / closed loop:  ", native, closed, "{:.0%}", "target >= 50%; ")
+    ratio("closed loop / SyncVectorEnv:", closed, sync, "{:.1f}x")
+
+
+def ratio(label: str, top: list[float], bottom: list[float], fmt: str, target: str = "") -> None:
+    """The median of the rounds' ratios, then each round's."""
+    each = [t / b for t, b in zip(top, bottom, strict=True)]
+    print(f"{label} {fmt.format(statistics.median(each))}   ({target}rounds: " + ", ".join(map(fmt.format, each)) + ")")
 
 
 if __name__ == "__main__":
