@@ -61,6 +61,38 @@ def test_strombom_flock_through_the_core_reproduces_simulate():
     assert core.success.tolist() == res.success.tolist()
 
 
+def test_blocks_of_reused_buffers_reproduce_simulate_and_each_other():
+    """advance_batch hands the environments out in blocks that share one set of buffers (cleared for each):
+    whatever the block size, the strategy's runs are simulate's, and actions, a control mask and inactive
+    environments give the same states bit for bit."""
+    sc = Scenario(n_sheep=30, n_dogs=3, density=0.03, max_steps=300)
+    seeds = list(range(7))
+    res = simulate(sc, seeds)
+    for block in (3, 7):
+        core = HerdingCore(sc, len(seeds))
+        core._block = block
+        core.reset(seeds)
+        while not core.ended.all():
+            core.step(None)
+        assert core.steps.tolist() == res.steps.tolist()
+        assert core.success.tolist() == res.success.tolist()
+    rng = np.random.default_rng(3)
+    acts = rng.uniform(-1, 1, (25, 7, 3, 2))
+    control = rng.random((25, 7, 3)) < 0.6
+    active = rng.random((25, 7)) < 0.8
+    states = []
+    for block in (1, 2, 7):
+        core = HerdingCore(sc, len(seeds))
+        core._block = block
+        core.reset(seeds)
+        for t in range(25):
+            core.step(acts[t], control[t], active=active[t])
+        states.append((core.sheep, core.dogs, core.steps.copy(), core.collect.copy(), core.drive.copy()))
+    for other in states[1:]:
+        for a, b in zip(states[0], other, strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
 def test_reset_by_mask_touches_only_the_masked_environments():
     core = HerdingCore(SMALL, 4)
     core.reset([1, 2, 3, 4])

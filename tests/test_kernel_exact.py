@@ -20,7 +20,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from shepherding import Scenario, simulate
-from shepherding.engine.bits import trailing_zeros
+from shepherding.engine.bits import less_mask8, trailing_zeros
 from shepherding.engine.exp64 import TABLE, exp64, kernel_exp
 from shepherding.engine.jit import EXP_BINDING, njit
 
@@ -90,6 +90,31 @@ def _tz(word):
 def test_trailing_zeros_counts_the_low_zero_bits(word):
     expected = 64 if word == 0 else (word & -word).bit_length() - 1
     assert _tz(np.uint64(word)) == expected
+
+
+@njit
+def _masks8(values, bound, out):
+    for s in range(out.shape[0]):
+        out[s] = less_mask8(values, s, bound)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.integers(min_value=8, max_value=40),
+    st.sampled_from(["float64", "float32"]),
+    st.integers(min_value=0, max_value=2**32 - 1),
+)
+def test_less_mask8_sets_bit_b_where_value_start_plus_b_is_below_the_bound(n, dtype, seed):
+    """Every start the kernels may use (start + 8 <= n), values on both sides of the bound, ties and NaNs."""
+    rng = np.random.default_rng(seed)
+    values = rng.choice([0.0, 0.15, 0.16, 0.17, np.nan, -1.0, np.inf], size=n).astype(dtype)
+    values[rng.random(n) < 0.5] = rng.random() * 0.32
+    bound = values.dtype.type(0.16)
+    got = np.zeros(n - 7, dtype=np.uint64)
+    _masks8(values, bound, got)
+    below = values < bound
+    expected = [sum(int(below[s + b]) << b for b in range(8)) for s in range(n - 7)]
+    assert got.tolist() == expected
 
 
 # --- exp64: glibc's exp, written out so that loops of it vectorise (docs/performance.md#vectorised-exp) -------

@@ -135,6 +135,17 @@ def external_dogs(world, sprm, sint, x, y, bx, by, ox, oy, cx, cy, spread, ud, a
         chased[j] = -1
 
 
+@njit(inline="always")
+def _all_controlled(control, n_dogs):
+    """Whether every dog follows an action (``control`` of width 0: none does)."""
+    if control.shape[0] == 0 or n_dogs == 0:
+        return False
+    for j in range(n_dogs):  # noqa: SIM110 (an explicit loop for Numba)
+        if not control[j]:
+            return False
+    return True
+
+
 @njit
 def step_env(world, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy, grid, us, ud, ug,
              fscr, fiscr, sscr, siscr, pos, tx, ty, mode, chased, actions, control, kind):  # fmt: skip
@@ -144,8 +155,9 @@ def step_env(world, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy, grid, 
     ``sscr``/``siscr`` (rows, max(N, M)) are the flock's and the strategy's scratch; ``pos`` (6, max(N, M))
     receives the new state before it is committed; ``tx, ty, mode, chased`` (M,) receive each dog's target,
     mode and chased sheep for this step. The strategy moves every dog; then the dogs with ``control[j]``
-    (empty: none) are moved by ``actions`` instead (:func:`external_dogs`), after the strategy has drawn
-    and computed, so the random streams advance the same whoever moves the dogs.
+    (empty: none) are moved by ``actions`` instead (:func:`external_dogs`). The step's draws were made before
+    either, so the random streams advance the same whoever moves the dogs. When every dog follows an action,
+    the strategy's step is skipped: a strategy only writes its outputs, and those would all be replaced.
     """
     n = x.shape[0]
     n_dogs = bx.shape[0]
@@ -156,8 +168,9 @@ def step_env(world, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy, grid, 
     for j in range(n_dogs):  # a strategy that leaves a dog's position unwritten is caught as non-finite
         nbx[j] = np.nan
         nby[j] = np.nan
-    dogs_step(world, sprm, sint, x, y, vx, vy, bx, by, ox, oy, cx, cy, far, spread, ud, sscr, siscr,
-              tx, ty, mode, chased, nbx, nby)  # fmt: skip
+    if not _all_controlled(control, n_dogs):  # else external_dogs replaces all it would write
+        dogs_step(world, sprm, sint, x, y, vx, vy, bx, by, ox, oy, cx, cy, far, spread, ud, sscr, siscr,
+                  tx, ty, mode, chased, nbx, nby)  # fmt: skip
     if control.shape[0] > 0:
         external_dogs(world, sprm, sint, x, y, bx, by, ox, oy, cx, cy, spread, ud, actions, control, kind,
                       nbx, nby, tx, ty, mode, chased)  # fmt: skip
@@ -192,6 +205,40 @@ def _all_finite(x, y, bx, by):
 
 
 @njit
+def new_work(x, bx):
+    """The buffers one environment's episode works in (:func:`run_env_in`), for the state's N and M."""
+    n = x.shape[1]
+    n_dogs = bx.shape[1]
+    width = max(n, n_dogs)
+    return (
+        np.empty((6, width), dtype=x.dtype),  # pos
+        np.zeros((FLOCK_SCRATCH, n), dtype=x.dtype),
+        np.zeros((FLOCK_ISCRATCH, n), dtype=np.int64),
+        np.zeros((DOG_SCRATCH, width), dtype=x.dtype),
+        np.zeros((DOG_ISCRATCH, width), dtype=np.int64),
+        np.empty(n_dogs, dtype=x.dtype),  # tx
+        np.empty(n_dogs, dtype=x.dtype),  # ty
+        np.zeros(n_dogs, dtype=np.int64),  # mode
+        np.zeros(n_dogs, dtype=np.int64),  # chased
+        np.empty((n, FLOCK_DRAWS), dtype=x.dtype),  # us
+        np.empty((n_dogs, DOG_DRAWS), dtype=x.dtype),  # ud
+        np.empty((n, FLOCK_LATE_DRAWS), dtype=x.dtype),  # ug
+    )
+
+
+@njit
+def clear_work(work):
+    """Zero what :func:`new_work` zeroes, so an episode in reused buffers starts as in new ones."""
+    _, fscr, fiscr, sscr, siscr, _, _, mode, chased, _, _, _ = work
+    fscr.fill(0)
+    fiscr.fill(0)
+    sscr.fill(0)
+    siscr.fill(0)
+    mode.fill(0)
+    chased.fill(0)
+
+
+@njit
 def run_env(e, t_end, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy, rng_dyn, rng_disp,
             steps, success, in_goal, bad, collect, drive, disp,
             record, rec_sheep, rec_dogs, rec_mode, rec_target, rec_chased, actions, control, kind, last):  # fmt: skip
@@ -203,6 +250,18 @@ def run_env(e, t_end, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by,
     ``control`` of width 0: the strategy moves every dog); ``last`` (B, M, 4), unless of width 0, receives
     each dog's target, mode and chased sheep of the last step.
     """
+    run_env_in(e, t_end, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy, rng_dyn, rng_disp,
+               steps, success, in_goal, bad, collect, drive, disp,
+               record, rec_sheep, rec_dogs, rec_mode, rec_target, rec_chased, actions, control, kind, last,
+               new_work(x, bx))  # fmt: skip
+
+
+@njit
+def run_env_in(e, t_end, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy, rng_dyn, rng_disp,
+               steps, success, in_goal, bad, collect, drive, disp,
+               record, rec_sheep, rec_dogs, rec_mode, rec_target, rec_chased, actions, control, kind, last,
+               work):  # fmt: skip
+    """:func:`run_env` in the buffers ``work`` (:func:`new_work`, as they come from it or :func:`clear_work`)."""
     t = steps[e]
     if success[e] or bad[e] >= 0:
         return
@@ -214,20 +273,8 @@ def run_env(e, t_end, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by,
     fp, fi, sp, si = fprm[e], fint[e], sprm[e], sint[e]
     xe, ye, vxe, vye, bxe, bye = x[e], y[e], vx[e], vy[e], bx[e], by[e]
     oxe, oye = ox[e], oy[e]
-    width = max(n, n_dogs)
-    pos = np.empty((6, width), dtype=x.dtype)
     grid = build_grid(oxe, oye, w[W_CELL])
-    fscr = np.zeros((FLOCK_SCRATCH, n), dtype=x.dtype)
-    fiscr = np.zeros((FLOCK_ISCRATCH, n), dtype=np.int64)
-    sscr = np.zeros((DOG_SCRATCH, width), dtype=x.dtype)
-    siscr = np.zeros((DOG_ISCRATCH, width), dtype=np.int64)
-    tx = np.empty(n_dogs, dtype=x.dtype)
-    ty = np.empty(n_dogs, dtype=x.dtype)
-    mode = np.zeros(n_dogs, dtype=np.int64)
-    chased = np.zeros(n_dogs, dtype=np.int64)
-    us = np.empty((n, FLOCK_DRAWS), dtype=x.dtype)
-    ud = np.empty((n_dogs, DOG_DRAWS), dtype=x.dtype)
-    ug = np.empty((n, FLOCK_LATE_DRAWS), dtype=x.dtype)
+    pos, fscr, fiscr, sscr, siscr, tx, ty, mode, chased, us, ud, ug = work
     every = wi[WI_DEVERY]
     n_q = wi[WI_DNQ]
     qx = np.empty(n_q, dtype=np.float64)
@@ -348,10 +395,13 @@ def step_batch(world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy
 @njit(parallel=True)
 def advance_batch(world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy, rng_dyn, rng_disp,
                   steps, success, in_goal, bad, collect, drive, disp,
-                  actions, control, kind, active, last):  # fmt: skip
+                  actions, control, kind, active, last, block):  # fmt: skip
     """One step of every ``active`` environment that has not ended: :func:`run_env` itself, to ``steps[e] + 1``,
     so a step here is the very step of ``run_batch`` (same code, same draws, same bits); the dogs with
-    ``control[e, j]`` follow ``actions[e, j]`` (``kind``: 0 velocity, 1 target), the others the strategy."""
+    ``control[e, j]`` follow ``actions[e, j]`` (``kind``: 0 velocity, 1 target), the others the strategy.
+
+    The environments go in blocks of ``block``, which the threads take as they free up (give the loop a
+    chunk size of 1); a block's buffers are allocated once, and cleared for each environment."""
     n = x.shape[1]
     n_dogs = bx.shape[1]
     rec_sheep = np.zeros((0, 1, n, 2), dtype=x.dtype)
@@ -359,12 +409,17 @@ def advance_batch(world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox,
     rec_mode = np.zeros((0, 0, n_dogs), dtype=np.int8)
     rec_target = np.zeros((0, 0, n_dogs, 2), dtype=x.dtype)
     rec_chased = np.zeros((0, 0, n_dogs), dtype=np.int32)
-    for e in nb.prange(x.shape[0]):
-        if active[e]:
-            run_env(np.int64(e), steps[e] + 1, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy,
-                    rng_dyn, rng_disp, steps, success, in_goal, bad, collect, drive, disp,
-                    False, rec_sheep, rec_dogs, rec_mode, rec_target, rec_chased,
-                    actions, control, kind, last)  # fmt: skip
+    b = x.shape[0]
+    for blk in nb.prange((b + block - 1) // block):
+        work = new_work(x, bx)  # once per block: at one step a call, allocating per environment costs ~10%
+        first = np.int64(blk) * block  # np.int64: the parallel loop's index is unsigned (see run_batch)
+        for e in range(first, min(b, first + block)):
+            if active[e]:
+                clear_work(work)
+                run_env_in(e, steps[e] + 1, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy,
+                           rng_dyn, rng_disp, steps, success, in_goal, bad, collect, drive, disp,
+                           False, rec_sheep, rec_dogs, rec_mode, rec_target, rec_chased,
+                           actions, control, kind, last, work)  # fmt: skip
 
 
 @njit(parallel=True)

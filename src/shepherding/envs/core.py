@@ -110,7 +110,7 @@ class HerdingCore:
         self.seeds = np.full(b, -1, dtype=np.int64)  # each environment's run seed (-1: never reset)
         self.goal_distance = np.zeros(b)  # mean distance of the sheep to the goal's edge, now ...
         self.prev_goal_distance = np.zeros(b)  # ... and before the last step
-        self._chunk = max(1, b // (8 * numba.config.NUMBA_NUM_THREADS))
+        self._block = max(1, b // (8 * numba.config.NUMBA_NUM_THREADS))
         self._all_external = np.ones((b, m), dtype=np.bool_)
         self._no_external = np.zeros((b, 0), dtype=np.bool_)
         self._no_actions = np.zeros((b, 0, 2), dtype=f)
@@ -356,14 +356,14 @@ class HerdingCore:
 
     def _advance(self, acts: np.ndarray, ctrl: np.ndarray, go: np.ndarray) -> None:
         r = self.rows
-        # chunks of a few environments, handed out as threads free up: a step waits for its slowest thread,
+        # blocks of a few environments, handed out as threads free up: a step waits for its slowest thread,
         # so on a busy machine equal static shares would wait for the thread that lost its core
-        with numba.parallel_chunksize(self._chunk):
+        with numba.parallel_chunksize(1):
             self.module.advance_batch(
                 r.world, r.wint, r.fprm, r.fint, r.sprm, r.sint,
                 self.x, self.y, self.vx, self.vy, self.bx, self.by, self.ox, self.oy,
                 self.rng_dynamics, self.rng_dispersion, self.steps, self.success, self.in_goal, self.bad,
-                self.collect, self.drive, self._disp, acts, ctrl, self.kind, go, self.last,
+                self.collect, self.drive, self._disp, acts, ctrl, self.kind, go, self.last, self._block,
             )  # fmt: skip
         if (self.bad == -2).any():
             e = int(np.flatnonzero(self.bad == -2)[0])

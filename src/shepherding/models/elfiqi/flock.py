@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from shepherding.engine.bits import trailing_zeros
+from shepherding.engine.bits import less_mask8, trailing_zeros
 from shepherding.engine.exp64 import EXP_LIMIT, kernel_exp
 from shepherding.engine.geometry import box_jitter, m1_push, unit
 from shepherding.engine.jit import fconst, njit
@@ -73,16 +73,17 @@ def avoidance(i, xi, yi, x, y, d2s, ra, ra2, k, norm, near_w, near_x, near_y, ve
     """M2 of one sheep that has a neighbour inside R^a_pi_pi: the sum of exp(-k d / R^a) unit pushes away
     from its neighbours there, over ``norm`` (docs/model.md#sheep-forces).
 
-    The neighbours are found 64 at a time (docs/performance.md#neighbour-masks): a vectorised pass over the
-    squared distances ``d2s`` of the sheep-sheep pass turns ``d2 < R^a^2`` into a bit mask, and the set bits
-    are walked in increasing order, a branch per neighbour rather than one per sheep of the flock. As each
-    neighbour is found its weight exp(-k d / R^a) is computed, with exp inlined when ``vector_exp``
-    (:func:`kernel_exp`, glibc's bits), and its weight and position are copied out (``near_w``, ``near_x``,
-    ``near_y``), so the sum below reads them in order, not by gathers. The sum's loop is the one the kernel has
-    always had, with exp(-k d / R^a) written exp(d (-k / R^a)) as LLVM computed it and now read from
-    ``near_w``: LLVM vectorises it (16 terms at a time, then 4, then one by one), and that fixes the order of its
-    additions, so changing the loop changes the bits of the result (docs/performance.md#exactness); calling
-    exp inside it, even inlined, changes LLVM's choice (docs/performance.md#vectorised-exp).
+    The neighbours are found 64 at a time (docs/performance.md#neighbour-masks): a pass over the squared distances
+    ``d2s`` of the sheep-sheep pass turns ``d2 < R^a^2`` into a bit mask, 8 lanes a vector compare
+    (:func:`~shepherding.engine.bits.less_mask8`), and the set bits are walked in increasing order, a branch per
+    neighbour rather than one per sheep of the flock. As each neighbour is found its weight exp(-k d / R^a) is
+    computed, with exp inlined when ``vector_exp`` (:func:`kernel_exp`, glibc's bits), and its weight and position
+    are copied out (``near_w``, ``near_x``, ``near_y``), so the sum below reads them in order, not by gathers. The
+    sum's loop is the one the kernel has always had, with exp(-k d / R^a) written exp(d (-k / R^a)) as LLVM computed
+    it and now read from ``near_w``: LLVM vectorises it (16 terms at a time, then 4, then one by one), and that
+    fixes the order of its additions, so changing the loop changes the bits of the result
+    (docs/performance.md#exactness); calling exp inside it, even inlined, changes LLVM's choice
+    (docs/performance.md#vectorised-exp).
     """
     zero = fconst(xi, 0.0)
     avx = zero
@@ -93,10 +94,17 @@ def avoidance(i, xi, yi, x, y, d2s, ra, ra2, k, norm, near_w, near_x, near_y, ve
     c0 = -k / ra
     for lo in range(0, n, 64):
         hi = min(lo + 64, n)
-        block = d2s[lo:hi]  # indexed from 0, so LLVM sees indices >= 0 and loads contiguously, not by gathers
         mask = np.uint64(0)
-        for b in range(block.shape[0]):
-            mask |= np.uint64(block[b] < ra2) << np.uint64(b)
+        b = lo
+        while b + 8 <= hi:  # 8 lanes a compare
+            mask |= less_mask8(d2s, b, ra2) << np.uint64(b - lo)
+            b += 8
+        if b < hi and hi >= 8:  # the last lanes: the 8 that end at hi, shifted past those already seen
+            mask |= (less_mask8(d2s, hi - 8, ra2) >> np.uint64(8 - (hi - b))) << np.uint64(b - lo)
+        else:
+            while b < hi:
+                mask |= np.uint64(d2s[b] < ra2) << np.uint64(b - lo)
+                b += 1
         if lo <= i < hi:
             mask &= ~(one << np.uint64(i - lo))
         while mask != 0:
