@@ -18,7 +18,7 @@ def build_grid(ox, oy, cell):
     """(origin_x, origin_y, ncx, ncy, start, gx, gy): obstacles sorted by cell, CSR-style."""
     k = ox.shape[0]
     if k == 0:
-        return ox.dtype.type(0.0), ox.dtype.type(0.0), 0, 0, np.zeros(1, np.int64), ox.copy(), oy.copy()
+        return ox.dtype.type(0.0), ox.dtype.type(0.0), 0, 0, np.zeros(1, np.int64), ox, oy  # empty: no copies
     x0 = ox.min()
     y0 = oy.min()
     ncx = int(math.floor((ox.max() - x0) / cell)) + 1

@@ -277,8 +277,9 @@ def run_env_in(e, t_end, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, 
     pos, fscr, fiscr, sscr, siscr, tx, ty, mode, chased, us, ud, ug = work
     every = wi[WI_DEVERY]
     n_q = wi[WI_DNQ]
-    qx = np.empty(n_q, dtype=np.float64)
-    qy = np.empty(n_q, dtype=np.float64)
+    n_buf = n_q if every > 0 else 0  # no dispersion samples (the stepping core): no buffers to allocate
+    qx = np.empty(n_buf, dtype=np.float64)
+    qy = np.empty(n_buf, dtype=np.float64)
     gx, gy, gr = w[W_GX], w[W_GY], w[W_GR]
     max_steps = min(wi[WI_MAXSTEPS], t_end)
     if every > 0 and t == 0:
