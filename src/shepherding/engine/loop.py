@@ -412,7 +412,7 @@ def advance_batch(world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox,
     rec_chased = np.zeros((0, 0, n_dogs), dtype=np.int32)
     b = x.shape[0]
     for blk in nb.prange((b + block - 1) // block):
-        work = new_work(x, bx)  # once per block: at one step a call, allocating per environment costs ~10%
+        work = new_work(x, bx)  # once per block, not per environment and step: a dozen arrays each time
         first = np.int64(blk) * block  # np.int64: the parallel loop's index is unsigned (see run_batch)
         for e in range(first, min(b, first + block)):
             if active[e]:
