@@ -14,7 +14,7 @@ that step cap; its kernel time).
 
 Targets (docs/environments.md#performance): native >= 20x SyncVectorEnv, native >= 50% of the closed loop. The
 last line, the closed loop over SyncVectorEnv, is what the kernel alone makes of the same window. The native env
-steps the same kernel, one step a call, and adds its observation and reward, so its ratio stays near that one.
+steps the same kernel, one step a call, and adds its observation and reward, so its ratio stays below that one.
 """
 
 from __future__ import annotations

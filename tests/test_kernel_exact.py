@@ -23,6 +23,7 @@ from shepherding import Scenario, simulate
 from shepherding.engine.bits import less_mask8, trailing_zeros
 from shepherding.engine.exp64 import TABLE, exp64, kernel_exp
 from shepherding.engine.jit import EXP_BINDING, njit
+from shepherding.models.elfiqi.flock import below_mask
 
 SRC = str(Path(__file__).resolve().parent.parent / "src")
 
@@ -115,6 +116,23 @@ def test_less_mask8_sets_bit_b_where_value_start_plus_b_is_below_the_bound(n, dt
     below = values < bound
     expected = [sum(int(below[s + b]) << b for b in range(8)) for s in range(n - 7)]
     assert got.tolist() == expected
+
+
+@njit
+def _below(values, lo, hi, bound):
+    return below_mask(values, lo, hi, bound)
+
+
+def test_below_mask_is_the_block_of_compares_for_every_block_the_avoidance_walks():
+    """Every (lo, hi) of the 64-sheep blocks for N = 1..130: the full vectors, the shifted last 8 and the
+    one-at-a-time tail of a flock under 8 sheep."""
+    rng = np.random.default_rng(11)
+    for n in range(1, 131):
+        values = rng.random(n) * 0.32
+        for lo in range(0, n, 64):
+            hi = min(lo + 64, n)
+            expected = sum(int(values[lo + b] < 0.16) << b for b in range(hi - lo))
+            assert _below(values, lo, hi, 0.16) == expected, (n, lo)
 
 
 # --- exp64: glibc's exp, written out so that loops of it vectorise (docs/performance.md#vectorised-exp) -------

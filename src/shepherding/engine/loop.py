@@ -373,15 +373,7 @@ def run_serial(t_end, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by,
 def step_batch(world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy, us, ud, ug, tx, ty, mode):
     """One step of every environment with given draws (``us`` (B,N,FLOCK_DRAWS), ``ud`` (B,M,DOG_DRAWS),
     ``ug`` (B,N,FLOCK_LATE_DRAWS)): the entry point the tests compare with the NumPy reference."""
-    n = x.shape[1]
-    n_dogs = bx.shape[1]
-    width = max(n, n_dogs)
-    pos = np.empty((6, width), dtype=x.dtype)
-    fscr = np.zeros((FLOCK_SCRATCH, n), dtype=x.dtype)
-    fiscr = np.zeros((FLOCK_ISCRATCH, n), dtype=np.int64)
-    sscr = np.zeros((DOG_SCRATCH, width), dtype=x.dtype)
-    siscr = np.zeros((DOG_ISCRATCH, width), dtype=np.int64)
-    chased = np.zeros(n_dogs, dtype=np.int64)
+    pos, fscr, fiscr, sscr, siscr, _, _, _, chased, _, _, _ = new_work(x, bx)
     actions, control, _ = _closed_loop(x)
     for e in range(x.shape[0]):
         grid = build_grid(ox[e], oy[e], world[e, W_CELL])
