@@ -23,7 +23,7 @@ from shepherding import Scenario, simulate
 from shepherding.engine.bits import less_mask8, trailing_zeros
 from shepherding.engine.exp64 import TABLE, exp64, kernel_exp
 from shepherding.engine.jit import EXP_BINDING, njit
-from shepherding.models.elfiqi.flock import below_mask
+from shepherding.models.elfiqi.flock import avoidance
 
 SRC = str(Path(__file__).resolve().parent.parent / "src")
 
@@ -119,20 +119,30 @@ def test_less_mask8_sets_bit_b_where_value_start_plus_b_is_below_the_bound(n, dt
 
 
 @njit
-def _below(values, lo, hi, bound):
-    return below_mask(values, lo, hi, bound)
+def _neighbours_found(i, d2s, ra, near_x):
+    """The avoidance of sheep ``i`` with sheep j at (j, 0): ``near_x`` receives the indices of the neighbours it
+    found, in the order it found them."""
+    n = d2s.shape[0]
+    x = np.arange(n).astype(np.float64)
+    y = np.zeros(n)
+    near_w = np.full(n, np.nan)
+    near_y = np.full(n, np.nan)
+    avoidance(i, x[i], y[i], x, y, d2s, ra, ra * ra, 3.0, 1.0, near_w, near_x, near_y, True)
 
 
-def test_below_mask_is_the_block_of_compares_for_every_block_the_avoidance_walks():
-    """Every (lo, hi) of the 64-sheep blocks for N = 1..130: the full vectors, the shifted last 8 and the
-    one-at-a-time tail of a flock under 8 sheep."""
+def test_the_avoidance_finds_each_neighbour_once_in_order_for_every_block_shape():
+    """Every (lo, hi) of the 64-sheep blocks for N = 1..130 (the full vectors, the shifted last 8 and the
+    one-at-a-time tail of a flock under 8 sheep), with the sheep itself at the start, the middle and the end."""
     rng = np.random.default_rng(11)
     for n in range(1, 131):
-        values = rng.random(n) * 0.32
-        for lo in range(0, n, 64):
-            hi = min(lo + 64, n)
-            expected = sum(int(values[lo + b] < 0.16) << b for b in range(hi - lo))
-            assert _below(values, lo, hi, 0.16) == expected, (n, lo)
+        d2s = rng.random(n) * 0.32
+        for i in sorted({0, n // 2, n - 1}):
+            d2s[i] = 0.0  # the sheep itself: inside R^a, and never its own neighbour
+            near_x = np.full(n, np.nan)
+            _neighbours_found(i, d2s, 0.4, near_x)
+            expected = [j for j in range(n) if d2s[j] < 0.16 and j != i]
+            assert near_x[: len(expected)].tolist() == expected, (n, i)
+            assert np.isnan(near_x[len(expected) :]).all(), (n, i)
 
 
 # --- exp64: glibc's exp, written out so that loops of it vectorise (docs/performance.md#vectorised-exp) -------

@@ -69,32 +69,13 @@ def neighbours(xi, yi, x, y, rs2, ra2, d2s):
 
 
 @njit(inline="always")
-def below_mask(values, lo, hi, bound):
-    """Bit b of the uint64 is ``values[lo + b] < bound``, for lo <= lo + b < hi <= lo + 64: 8 lanes a vector
-    compare (:func:`~shepherding.engine.bits.less_mask8`); the last lanes are the 8 that end at ``hi``, shifted
-    past those already seen, or one at a time where fewer than 8 values precede ``hi``."""
-    mask = np.uint64(0)
-    b = lo
-    while b + 8 <= hi:
-        mask |= less_mask8(values, b, bound) << np.uint64(b - lo)
-        b += 8
-    if b < hi and hi >= 8:
-        mask |= (less_mask8(values, hi - 8, bound) >> np.uint64(8 - (hi - b))) << np.uint64(b - lo)
-    else:
-        while b < hi:
-            mask |= np.uint64(values[b] < bound) << np.uint64(b - lo)
-            b += 1
-    return mask
-
-
-@njit(inline="always")
 def avoidance(i, xi, yi, x, y, d2s, ra, ra2, k, norm, near_w, near_x, near_y, vector_exp):
     """M2 of one sheep that has a neighbour inside R^a_pi_pi: the sum of exp(-k d / R^a) unit pushes away
     from its neighbours there, over ``norm`` (docs/model.md#sheep-forces).
 
     The neighbours are found 64 at a time (docs/performance.md#neighbour-masks): a pass over the squared distances
     ``d2s`` of the sheep-sheep pass turns ``d2 < R^a^2`` into a bit mask, 8 lanes a vector compare
-    (:func:`below_mask`), and the set bits are walked in increasing order, a branch per
+    (:func:`~shepherding.engine.bits.less_mask8`), and the set bits are walked in increasing order, a branch per
     neighbour rather than one per sheep of the flock. As each neighbour is found its weight exp(-k d / R^a) is
     computed, with exp inlined when ``vector_exp`` (:func:`kernel_exp`, glibc's bits), and its weight and position
     are copied out (``near_w``, ``near_x``, ``near_y``), so the sum below reads them in order, not by gathers. The
@@ -113,7 +94,19 @@ def avoidance(i, xi, yi, x, y, d2s, ra, ra2, k, norm, near_w, near_x, near_y, ve
     c0 = -k / ra
     for lo in range(0, n, 64):
         hi = min(lo + 64, n)
-        mask = below_mask(d2s, lo, hi, ra2)
+        # d2 < R^a^2 as bits (written out here: as a function of its own, inlined, Numba wraps each call in
+        # a reference count on d2s, two atomic calls per block, 10% of the flock step's instructions)
+        mask = np.uint64(0)
+        b = lo
+        while b + 8 <= hi:  # 8 lanes a compare
+            mask |= less_mask8(d2s, b, ra2) << np.uint64(b - lo)
+            b += 8
+        if b < hi and hi >= 8:  # the last lanes: the 8 that end at hi, shifted past those already seen
+            mask |= (less_mask8(d2s, hi - 8, ra2) >> np.uint64(8 - (hi - b))) << np.uint64(b - lo)
+        else:  # a flock of under 8 sheep: one at a time
+            while b < hi:
+                mask |= np.uint64(d2s[b] < ra2) << np.uint64(b - lo)
+                b += 1
         if lo <= i < hi:
             mask &= ~(one << np.uint64(i - lo))
         while mask != 0:
