@@ -16,9 +16,16 @@ from shepherding.engine.jit import njit
 @njit
 def build_grid(ox, oy, cell):
     """(origin_x, origin_y, ncx, ncy, start, gx, gy): obstacles sorted by cell, CSR-style."""
+    return build_grid_in(ox, oy, cell, np.zeros(1, np.int64))
+
+
+@njit
+def build_grid_in(ox, oy, cell, no_cells):
+    """:func:`build_grid`, with ``no_cells`` (a (1,) int64 zero) as the cell starts of an empty grid, so that a
+    step with no obstacles allocates nothing."""
     k = ox.shape[0]
     if k == 0:
-        return ox.dtype.type(0.0), ox.dtype.type(0.0), 0, 0, np.zeros(1, np.int64), ox, oy  # empty: no copies
+        return ox.dtype.type(0.0), ox.dtype.type(0.0), 0, 0, no_cells, ox, oy  # empty: no copies
     x0 = ox.min()
     y0 = oy.min()
     ncx = int(math.floor((ox.max() - x0) / cell)) + 1

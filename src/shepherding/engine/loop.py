@@ -25,7 +25,7 @@ import numpy as np
 
 from shepherding.engine.dispersion import dispersion_index
 from shepherding.engine.geometry import flock_stats
-from shepherding.engine.grid import build_grid
+from shepherding.engine.grid import build_grid, build_grid_in
 from shepherding.engine.jit import fconst, njit
 from shepherding.engine.rng import fill_uniform
 from shepherding.engine.world import (
@@ -223,13 +223,15 @@ def new_work(x, bx):
         np.empty((n, FLOCK_DRAWS), dtype=x.dtype),  # us
         np.empty((n_dogs, DOG_DRAWS), dtype=x.dtype),  # ud
         np.empty((n, FLOCK_LATE_DRAWS), dtype=x.dtype),  # ug
+        np.zeros(1, dtype=np.int64),  # an empty obstacle grid's cell starts
+        np.empty(0, dtype=np.float64),  # no dispersion samples' buffer
     )
 
 
 @njit
 def clear_work(work):
     """Zero what :func:`new_work` zeroes, so an episode in reused buffers starts as in new ones."""
-    _, fscr, fiscr, sscr, siscr, _, _, mode, chased, _, _, _ = work
+    _, fscr, fiscr, sscr, siscr, _, _, mode, chased, _, _, _, _, _ = work
     fscr.fill(0)
     fiscr.fill(0)
     sscr.fill(0)
@@ -273,13 +275,13 @@ def run_env_in(e, t_end, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, 
     fp, fi, sp, si = fprm[e], fint[e], sprm[e], sint[e]
     xe, ye, vxe, vye, bxe, bye = x[e], y[e], vx[e], vy[e], bx[e], by[e]
     oxe, oye = ox[e], oy[e]
-    grid = build_grid(oxe, oye, w[W_CELL])
-    pos, fscr, fiscr, sscr, siscr, tx, ty, mode, chased, us, ud, ug = work
+    pos, fscr, fiscr, sscr, siscr, tx, ty, mode, chased, us, ud, ug, no_cells, no_samples = work
+    grid = build_grid_in(oxe, oye, w[W_CELL], no_cells)
     every = wi[WI_DEVERY]
     n_q = wi[WI_DNQ]
-    n_buf = n_q if every > 0 else 0  # no dispersion samples (the stepping core): no buffers to allocate
-    qx = np.empty(n_buf, dtype=np.float64)
-    qy = np.empty(n_buf, dtype=np.float64)
+    # no dispersion samples (the stepping core): no buffers to allocate
+    qx = np.empty(n_q, dtype=np.float64) if every > 0 else no_samples
+    qy = np.empty(n_q, dtype=np.float64) if every > 0 else no_samples
     gx, gy, gr = w[W_GX], w[W_GY], w[W_GR]
     max_steps = min(wi[WI_MAXSTEPS], t_end)
     if every > 0 and t == 0:
@@ -373,7 +375,7 @@ def run_serial(t_end, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by,
 def step_batch(world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy, us, ud, ug, tx, ty, mode):
     """One step of every environment with given draws (``us`` (B,N,FLOCK_DRAWS), ``ud`` (B,M,DOG_DRAWS),
     ``ug`` (B,N,FLOCK_LATE_DRAWS)): the entry point the tests compare with the NumPy reference."""
-    pos, fscr, fiscr, sscr, siscr, _, _, _, chased, _, _, _ = new_work(x, bx)
+    pos, fscr, fiscr, sscr, siscr, _, _, _, chased, _, _, _, _, _ = new_work(x, bx)
     actions, control, _ = _closed_loop(x)
     for e in range(x.shape[0]):
         grid = build_grid(ox[e], oy[e], world[e, W_CELL])
