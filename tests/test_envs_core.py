@@ -13,7 +13,8 @@ from hypothesis import strategies as st
 
 from shepherding import Scenario, simulate
 from shepherding.engine import observe
-from shepherding.engine.world import MODE_EXTERNAL
+from shepherding.engine.grid import build_grid
+from shepherding.engine.world import MODE_EXTERNAL, W_CELL
 from shepherding.envs.core import HerdingCore
 from shepherding.envs.observations import Observation
 from shepherding.envs.policy import StrategyPolicy, evaluate
@@ -494,6 +495,37 @@ def test_set_scenario_applies_from_the_next_step_and_refuses_a_new_shape():
     for change in ({"n_sheep": 21}, {"n_dogs": 2}, {"model": "strombom"}, {"strategy": "strombom"}):
         with pytest.raises(ValueError, match="make a new HerdingCore"):
             core.set_scenario(sc.replace(**change))
+
+
+def _assert_grids_are_built_from_the_obstacles(core: HerdingCore) -> None:
+    for e in range(core.num_envs):
+        x0, y0, ncx, ncy, start, gx, gy = build_grid(core.ox[e], core.oy[e], core.rows.world[e, W_CELL])
+        assert (core.grid_origin[e].tolist(), core.grid_shape[e].tolist()) == ([x0, y0], [ncx, ncy]), e
+        np.testing.assert_array_equal(core.grid_start[e, : start.shape[0]], start)
+        np.testing.assert_array_equal(core.grid_x[e], gx)
+        np.testing.assert_array_equal(core.grid_y[e], gy)
+
+
+def test_the_kept_obstacle_grids_follow_every_change_of_the_obstacles():
+    """The core keeps each environment's grid (built once, not at every step): it must be the grid of the
+    obstacles as they are after a reset (of all, or of some), set_obstacles (a new count, one set needing far
+    more cells than the others) and set_scenario (a new obstacle range, so a new cell)."""
+    sc = Scenario(n_sheep=20, density=0.02)
+    core = HerdingCore(sc, 3)
+    core.reset([0, 1, 2])
+    _assert_grids_are_built_from_the_obstacles(core)
+    core.step()
+    core.reset([7], mask=np.array([False, True, False]))
+    _assert_grids_are_built_from_the_obstacles(core)
+    spread = np.array([[[10.0, 10.0], [12.0, 11.0]], [[0.0, 0.0], [240.0, 230.0]], [[50.0, 60.0], [50.5, 60.5]]])
+    core.set_obstacles(spread)
+    assert core.grid_start.shape[1] > 100  # widened for the environment whose obstacles lie far apart
+    _assert_grids_are_built_from_the_obstacles(core)
+    core.set_obstacles(np.zeros((0, 2)))
+    _assert_grids_are_built_from_the_obstacles(core)
+    core.reset([0, 1, 2])
+    core.set_scenario(sc.replace(**{"sheep.obstacle_range": 7.0}))
+    _assert_grids_are_built_from_the_obstacles(core)
 
 
 def test_set_obstacles_changes_the_count_and_reset_restores_the_scenario_s():

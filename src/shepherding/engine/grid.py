@@ -1,7 +1,8 @@
 """A uniform cell list of the (static) obstacles, so a sheep only visits the 3x3 cells around it.
 
 Cells are as wide as the sheep's obstacle range R^a_pi_o, so every obstacle within range of a sheep
-lies in one of the nine cells around the sheep's cell. Built once per episode.
+lies in one of the nine cells around the sheep's cell. Built once per episode, or kept per environment
+(:func:`store_grids`) by the stepping core, whose episodes run one step a call.
 """
 
 from __future__ import annotations
@@ -16,16 +17,9 @@ from shepherding.engine.jit import njit
 @njit
 def build_grid(ox, oy, cell):
     """(origin_x, origin_y, ncx, ncy, start, gx, gy): obstacles sorted by cell, CSR-style."""
-    return build_grid_in(ox, oy, cell, np.zeros(1, np.int64))
-
-
-@njit
-def build_grid_in(ox, oy, cell, no_cells):
-    """:func:`build_grid`, with ``no_cells`` (a (1,) int64 zero) as the cell starts of an empty grid, so that a
-    step with no obstacles allocates nothing."""
     k = ox.shape[0]
     if k == 0:
-        return ox.dtype.type(0.0), ox.dtype.type(0.0), 0, 0, no_cells, ox, oy  # empty: no copies
+        return ox.dtype.type(0.0), ox.dtype.type(0.0), 0, 0, np.zeros(1, np.int64), ox, oy  # empty: no copies
     x0 = ox.min()
     y0 = oy.min()
     ncx = int(math.floor((ox.max() - x0) / cell)) + 1
@@ -46,3 +40,46 @@ def build_grid_in(ox, oy, cell, no_cells):
         gy[fill[c]] = oy[q]
         fill[c] += 1
     return x0, y0, ncx, ncy, start, gx, gy
+
+
+@njit
+def grid_cells(ox, oy, cells, idx):
+    """The most cells (ncx * ncy) of :func:`build_grid`'s grids of the environments ``idx`` (obstacles ``ox[e],
+    oy[e]``, cell ``cells[e]``): 0 for none."""
+    most = 0
+    for e in idx:
+        if ox.shape[1] == 0:
+            break
+        x0 = ox[e].min()
+        y0 = oy[e].min()
+        ncx = int(math.floor((ox[e].max() - x0) / cells[e])) + 1
+        ncy = int(math.floor((oy[e].max() - y0) / cells[e])) + 1
+        most = max(most, ncx * ncy)
+    return most
+
+
+@njit
+def store_grids(ox, oy, cells, idx, origin, shape, start, gx, gy):
+    """:func:`build_grid` of each environment e in ``idx`` (obstacles ``ox[e], oy[e]``, cell ``cells[e]``), kept in
+    row e of ``origin`` (B, 2) (origin_x, origin_y), ``shape`` (B, 2) (ncx, ncy), ``start`` (B, W) (the cell
+    starts; W at least ncx * ncy + 1), ``gx, gy`` (B, K) (the obstacles sorted by cell).
+    :func:`grid_row` gives back the very tuple :func:`build_grid` returned."""
+    for e in idx:
+        x0, y0, ncx, ncy, st, sx, sy = build_grid(ox[e], oy[e], cells[e])
+        origin[e, 0] = x0
+        origin[e, 1] = y0
+        shape[e, 0] = ncx
+        shape[e, 1] = ncy
+        for c in range(st.shape[0]):
+            start[e, c] = st[c]
+        for c in range(st.shape[0], start.shape[1]):
+            start[e, c] = st[st.shape[0] - 1]
+        for q in range(sx.shape[0]):
+            gx[e, q] = sx[q]
+            gy[e, q] = sy[q]
+
+
+@njit(inline="always")
+def grid_row(e, origin, shape, start, gx, gy):
+    """Environment e's grid, kept by :func:`store_grids`, as :func:`build_grid`'s tuple."""
+    return origin[e, 0], origin[e, 1], shape[e, 0], shape[e, 1], start[e], gx[e], gy[e]

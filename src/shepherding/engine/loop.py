@@ -25,7 +25,7 @@ import numpy as np
 
 from shepherding.engine.dispersion import dispersion_index
 from shepherding.engine.geometry import flock_stats
-from shepherding.engine.grid import build_grid, build_grid_in
+from shepherding.engine.grid import build_grid, grid_row
 from shepherding.engine.jit import fconst, njit
 from shepherding.engine.rng import fill_uniform
 from shepherding.engine.world import (
@@ -223,7 +223,6 @@ def new_work(x, bx):
         np.empty((n, FLOCK_DRAWS), dtype=x.dtype),  # us
         np.empty((n_dogs, DOG_DRAWS), dtype=x.dtype),  # ud
         np.empty((n, FLOCK_LATE_DRAWS), dtype=x.dtype),  # ug
-        np.zeros(1, dtype=np.int64),  # an empty obstacle grid's cell starts
         np.empty(0, dtype=np.float64),  # no dispersion samples' buffer
     )
 
@@ -231,7 +230,7 @@ def new_work(x, bx):
 @njit
 def clear_work(work):
     """Zero what :func:`new_work` zeroes, so an episode in reused buffers starts as in new ones."""
-    _, fscr, fiscr, sscr, siscr, _, _, mode, chased, _, _, _, _, _ = work
+    _, fscr, fiscr, sscr, siscr, _, _, mode, chased, _, _, _, _ = work
     fscr.fill(0)
     fiscr.fill(0)
     sscr.fill(0)
@@ -255,15 +254,16 @@ def run_env(e, t_end, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by,
     run_env_in(e, t_end, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy, rng_dyn, rng_disp,
                steps, success, in_goal, bad, collect, drive, disp,
                record, rec_sheep, rec_dogs, rec_mode, rec_target, rec_chased, actions, control, kind, last,
-               new_work(x, bx))  # fmt: skip
+               new_work(x, bx), build_grid(ox[e], oy[e], world[e, W_CELL]))  # fmt: skip
 
 
 @njit
 def run_env_in(e, t_end, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy, rng_dyn, rng_disp,
                steps, success, in_goal, bad, collect, drive, disp,
                record, rec_sheep, rec_dogs, rec_mode, rec_target, rec_chased, actions, control, kind, last,
-               work):  # fmt: skip
-    """:func:`run_env` in the buffers ``work`` (:func:`new_work`, as they come from it or :func:`clear_work`)."""
+               work, grid):  # fmt: skip
+    """:func:`run_env` in the buffers ``work`` (:func:`new_work`, as they come from it or :func:`clear_work`), with
+    the obstacles' cell list ``grid`` (:func:`build_grid` of ``ox[e], oy[e]``)."""
     t = steps[e]
     if success[e] or bad[e] >= 0:
         return
@@ -275,8 +275,7 @@ def run_env_in(e, t_end, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, 
     fp, fi, sp, si = fprm[e], fint[e], sprm[e], sint[e]
     xe, ye, vxe, vye, bxe, bye = x[e], y[e], vx[e], vy[e], bx[e], by[e]
     oxe, oye = ox[e], oy[e]
-    pos, fscr, fiscr, sscr, siscr, tx, ty, mode, chased, us, ud, ug, no_cells, no_samples = work
-    grid = build_grid_in(oxe, oye, w[W_CELL], no_cells)
+    pos, fscr, fiscr, sscr, siscr, tx, ty, mode, chased, us, ud, ug, no_samples = work
     every = wi[WI_DEVERY]
     n_q = wi[WI_DNQ]
     # no dispersion samples (the stepping core): no buffers to allocate
@@ -375,7 +374,7 @@ def run_serial(t_end, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by,
 def step_batch(world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy, us, ud, ug, tx, ty, mode):
     """One step of every environment with given draws (``us`` (B,N,FLOCK_DRAWS), ``ud`` (B,M,DOG_DRAWS),
     ``ug`` (B,N,FLOCK_LATE_DRAWS)): the entry point the tests compare with the NumPy reference."""
-    pos, fscr, fiscr, sscr, siscr, _, _, _, chased, _, _, _, _, _ = new_work(x, bx)
+    pos, fscr, fiscr, sscr, siscr, _, _, _, chased, _, _, _, _ = new_work(x, bx)
     actions, control, _ = _closed_loop(x)
     for e in range(x.shape[0]):
         grid = build_grid(ox[e], oy[e], world[e, W_CELL])
@@ -390,10 +389,14 @@ def step_batch(world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy
 @njit(parallel=True)
 def advance_batch(world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy, rng_dyn, rng_disp,
                   steps, success, in_goal, bad, collect, drive, disp,
-                  actions, control, kind, active, last, block):  # fmt: skip
+                  actions, control, kind, active, last, block,
+                  grid_origin, grid_shape, grid_start, grid_x, grid_y):  # fmt: skip
     """One step of every ``active`` environment that has not ended: :func:`run_env` itself, to ``steps[e] + 1``,
     so a step here is the very step of ``run_batch`` (same code, same draws, same bits); the dogs with
     ``control[e, j]`` follow ``actions[e, j]`` (``kind``: 0 velocity, 1 target), the others the strategy.
+
+    ``grid_*`` hold each environment's obstacle grid, as :func:`~shepherding.engine.grid.store_grids` kept it
+    from its obstacles: the grid ``run_env`` builds once per episode, kept rather than rebuilt at every step.
 
     The environments go in blocks of ``block``, which the threads take as they free up (give the loop a
     chunk size of 1); a block's buffers are allocated once, and cleared for each environment."""
@@ -414,7 +417,8 @@ def advance_batch(world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox,
                 run_env_in(e, steps[e] + 1, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy,
                            rng_dyn, rng_disp, steps, success, in_goal, bad, collect, drive, disp,
                            False, rec_sheep, rec_dogs, rec_mode, rec_target, rec_chased,
-                           actions, control, kind, last, work)  # fmt: skip
+                           actions, control, kind, last, work,
+                           grid_row(e, grid_origin, grid_shape, grid_start, grid_x, grid_y))  # fmt: skip
 
 
 @njit(parallel=True)

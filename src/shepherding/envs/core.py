@@ -7,8 +7,10 @@ core reproduces :func:`shepherding.simulate` run for run, bit for bit, from the 
 (docs/environments.md#the-stepping-core).
 
 State is plain arrays with a batch axis (``x, y`` (B, N) sheep, ``bx, by`` (B, M) dogs, ...), as in the
-kernel. The Gymnasium and PettingZoo environments (:mod:`shepherding.envs.gym`,
-:mod:`shepherding.envs.parallel`) and the live simulator are thin layers over it.
+kernel, and each environment's obstacle grid (``grid_*``), built from its obstacles where they change (reset,
+:meth:`HerdingCore.set_obstacles`, :meth:`HerdingCore.set_scenario`) rather than at every step. The
+Gymnasium and PettingZoo environments (:mod:`shepherding.envs.gym`, :mod:`shepherding.envs.parallel`) and the
+live simulator are thin layers over it.
 """
 
 from __future__ import annotations
@@ -22,8 +24,9 @@ import numba
 import numpy as np
 
 from shepherding.engine.contract import StrategyError
+from shepherding.engine.grid import grid_cells, store_grids
 from shepherding.engine.observe import goal_distance
-from shepherding.engine.world import ACTION_TARGET, ACTION_VELOCITY, ACTION_WAYPOINT, WI_DEVERY
+from shepherding.engine.world import ACTION_TARGET, ACTION_VELOCITY, ACTION_WAYPOINT, W_CELL, WI_DEVERY
 from shepherding.kernels import pack, prepare
 from shepherding.limits import MAX_COORDINATE, MAX_SEED, MAX_THREADS, check_scenario, check_work
 from shepherding.params import check_choice, check_integer
@@ -114,6 +117,34 @@ class HerdingCore:
         self._all_external = np.ones((b, m), dtype=np.bool_)
         self._no_external = np.zeros((b, 0), dtype=np.bool_)
         self._no_actions = np.zeros((b, 0, 2), dtype=f)
+        self._new_grids()
+
+    # --- the obstacles' grids, kept per environment -------------------------------------------------------
+
+    def _new_grids(self) -> None:
+        """Empty grids for the obstacles' current shape (B, K): each environment's is stored at its reset."""
+        b, k = self.ox.shape
+        self.grid_origin = np.zeros((b, 2), dtype=self.dtype)
+        self.grid_shape = np.zeros((b, 2), dtype=np.int64)
+        self.grid_start = np.zeros((b, 1), dtype=np.int64)
+        self.grid_x = np.zeros((b, k), dtype=self.dtype)
+        self.grid_y = np.zeros((b, k), dtype=self.dtype)
+
+    def _store_grids(self, idx: np.ndarray) -> None:
+        """Build the obstacle grids of the environments ``idx`` from their obstacles (as ``run_env`` builds one
+        per episode), widening the cell starts when one needs more cells than the others had."""
+        if self.grid_x.shape != self.ox.shape:
+            self._new_grids()
+        cells = np.ascontiguousarray(self.rows.world[:, W_CELL])
+        idx = np.asarray(idx, dtype=np.int64)
+        need = grid_cells(self.ox, self.oy, cells, idx) + 1
+        if need > self.grid_start.shape[1]:
+            wider = np.zeros((self.num_envs, need), dtype=np.int64)
+            wider[:, : self.grid_start.shape[1]] = self.grid_start
+            wider[:, self.grid_start.shape[1] :] = self.grid_start[:, -1:]
+            self.grid_start = wider
+        store_grids(self.ox, self.oy, cells, idx, self.grid_origin, self.grid_shape, self.grid_start, self.grid_x,
+                    self.grid_y)  # fmt: skip
 
     def _take_parameters(self, scenario: Scenario) -> None:
         rows = pack([scenario] * self.num_envs, self.dtype)
@@ -145,6 +176,7 @@ class HerdingCore:
             raise ValueError(f"{why}; make a new HerdingCore")
         self._take_parameters(scenario)
         self._count_in_goal(np.flatnonzero(self.seeds >= 0))
+        self._store_grids(np.arange(self.num_envs))  # the grid's cell is R^a_pi_o, which may have changed
         with self.using_threads():
             self._update_goal_distance()
 
@@ -184,6 +216,7 @@ class HerdingCore:
         self.ox = np.ascontiguousarray(o[..., 0], dtype=self.dtype)
         self.oy = np.ascontiguousarray(o[..., 1], dtype=self.dtype)
         self.n_obstacles = o.shape[1]
+        self._store_grids(np.arange(self.num_envs))
 
     # --- state, as (B, ., 2) arrays ---------------------------------------------------------------------
 
@@ -262,6 +295,7 @@ class HerdingCore:
             self.last[e] = np.nan
             self.seeds[e] = seed
         self._count_in_goal(idx)
+        self._store_grids(idx)
         with self.using_threads():
             self._update_goal_distance()
         self.prev_goal_distance[idx] = self.goal_distance[idx]
@@ -364,6 +398,7 @@ class HerdingCore:
                 self.x, self.y, self.vx, self.vy, self.bx, self.by, self.ox, self.oy,
                 self.rng_dynamics, self.rng_dispersion, self.steps, self.success, self.in_goal, self.bad,
                 self.collect, self.drive, self._disp, acts, ctrl, self.kind, go, self.last, self._block,
+                self.grid_origin, self.grid_shape, self.grid_start, self.grid_x, self.grid_y,
             )  # fmt: skip
         if (self.bad == -2).any():
             e = int(np.flatnonzero(self.bad == -2)[0])
