@@ -528,6 +528,30 @@ def test_the_kept_obstacle_grids_follow_every_change_of_the_obstacles():
     _assert_grids_are_built_from_the_obstacles(core)
 
 
+def test_grids_too_large_to_keep_are_built_at_every_step_with_the_same_runs(monkeypatch):
+    """Past the kept grids' memory limit the core keeps none and each step builds its grid, as run_env does:
+    the very same runs."""
+    sc = Scenario(n_sheep=30, n_dogs=2, density=0.03, max_steps=150)
+    kept = HerdingCore(sc, 3)
+    kept.reset([5, 6, 7])
+    monkeypatch.setattr("shepherding.envs.core.MAX_KEPT_GRID_BYTES", 0)
+    built = HerdingCore(sc, 3)
+    built.reset([5, 6, 7])
+    assert kept.kept_grids and not built.kept_grids
+    while not kept.ended.all():
+        kept.step()
+        built.step()
+    ref = simulate(sc, [5, 6, 7])
+    for core in (kept, built):
+        np.testing.assert_array_equal(core.steps, ref.steps)
+        np.testing.assert_array_equal(core.success, ref.success)
+    np.testing.assert_array_equal(kept.sheep, built.sheep)
+    monkeypatch.setattr("shepherding.envs.core.MAX_KEPT_GRID_BYTES", 1 << 30)
+    built.reset([8], mask=np.array([False, True, False]))  # within the limit again: every grid is kept
+    assert built.kept_grids
+    _assert_grids_are_built_from_the_obstacles(built)
+
+
 def test_set_obstacles_changes_the_count_and_reset_restores_the_scenario_s():
     sc = Scenario(n_sheep=20, density=0.01)
     core = HerdingCore(sc, 2)

@@ -47,9 +47,9 @@ def grid_cells(ox, oy, cells, idx):
     """The most cells (ncx * ncy) of :func:`build_grid`'s grids of the environments ``idx`` (obstacles ``ox[e],
     oy[e]``, cell ``cells[e]``): 0 for none."""
     most = 0
+    if ox.shape[1] == 0:
+        return most
     for e in idx:
-        if ox.shape[1] == 0:
-            break
         x0 = ox[e].min()
         y0 = oy[e].min()
         ncx = int(math.floor((ox[e].max() - x0) / cells[e])) + 1

@@ -390,13 +390,14 @@ def step_batch(world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy
 def advance_batch(world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy, rng_dyn, rng_disp,
                   steps, success, in_goal, bad, collect, drive, disp,
                   actions, control, kind, active, last, block,
-                  grid_origin, grid_shape, grid_start, grid_x, grid_y):  # fmt: skip
+                  kept_grids, grid_origin, grid_shape, grid_start, grid_x, grid_y):  # fmt: skip
     """One step of every ``active`` environment that has not ended: :func:`run_env` itself, to ``steps[e] + 1``,
     so a step here is the very step of ``run_batch`` (same code, same draws, same bits); the dogs with
     ``control[e, j]`` follow ``actions[e, j]`` (``kind``: 0 velocity, 1 target), the others the strategy.
 
-    ``grid_*`` hold each environment's obstacle grid, as :func:`~shepherding.engine.grid.store_grids` kept it
-    from its obstacles: the grid ``run_env`` builds once per episode, kept rather than rebuilt at every step.
+    With ``kept_grids``, ``grid_*`` hold each environment's obstacle grid, as
+    :func:`~shepherding.engine.grid.store_grids` kept it from its obstacles: the grid ``run_env`` builds once per
+    episode, kept rather than rebuilt at every step. Without, each step builds its environment's grid.
 
     The environments go in blocks of ``block``, which the threads take as they free up (give the loop a
     chunk size of 1); a block's buffers are allocated once, and cleared for each environment."""
@@ -414,11 +415,14 @@ def advance_batch(world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox,
         for e in range(first, min(b, first + block)):
             if active[e]:
                 clear_work(work)
+                if kept_grids:
+                    grid = grid_row(e, grid_origin, grid_shape, grid_start, grid_x, grid_y)
+                else:
+                    grid = build_grid(ox[e], oy[e], world[e, W_CELL])
                 run_env_in(e, steps[e] + 1, world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy,
                            rng_dyn, rng_disp, steps, success, in_goal, bad, collect, drive, disp,
                            False, rec_sheep, rec_dogs, rec_mode, rec_target, rec_chased,
-                           actions, control, kind, last, work,
-                           grid_row(e, grid_origin, grid_shape, grid_start, grid_x, grid_y))  # fmt: skip
+                           actions, control, kind, last, work, grid)  # fmt: skip
 
 
 @njit(parallel=True)

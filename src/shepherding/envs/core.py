@@ -37,6 +37,7 @@ ACTIONS = {"velocity": ACTION_VELOCITY, "target": ACTION_TARGET, "waypoint": ACT
 MAX_ENVS = 1 << 20  # a hard limit: beyond it the state arrays alone pass gigabytes at N = 100
 MAX_REPEAT = 10_000
 SMALL_BATCH = 64  # below this many environments a core runs on one thread by default
+MAX_KEPT_GRID_BYTES = 256 << 20  # kept obstacle grids' cell starts, all environments; beyond, each step builds them
 
 
 def check_seed(name: str, seed: Any) -> int:
@@ -124,6 +125,7 @@ class HerdingCore:
     def _new_grids(self) -> None:
         """Empty grids for the obstacles' current shape (B, K): each environment's is stored at its reset."""
         b, k = self.ox.shape
+        self.kept_grids = True
         self.grid_origin = np.zeros((b, 2), dtype=self.dtype)
         self.grid_shape = np.zeros((b, 2), dtype=np.int64)
         self.grid_start = np.zeros((b, 1), dtype=np.int64)
@@ -132,12 +134,23 @@ class HerdingCore:
 
     def _store_grids(self, idx: np.ndarray) -> None:
         """Build the obstacle grids of the environments ``idx`` from their obstacles (as ``run_env`` builds one
-        per episode), widening the cell starts when one needs more cells than the others had."""
+        per episode), widening the cell starts when one needs more cells than the others had.
+
+        Grids are dense over their obstacles' extent: a wide field with a small obstacle range (L = 10^4, R^a_pi_o
+        = 5: 4 million cells) times many environments would not fit in memory. Beyond ``MAX_KEPT_GRID_BYTES`` of
+        cell starts the core keeps none, and each step builds its environment's grid, as it did before."""
         if self.grid_x.shape != self.ox.shape:
             self._new_grids()
         cells = np.ascontiguousarray(self.rows.world[:, W_CELL])
+        if not self.kept_grids:  # none kept: start again from every environment's obstacles
+            idx = np.arange(self.num_envs)
         idx = np.asarray(idx, dtype=np.int64)
         need = grid_cells(self.ox, self.oy, cells, idx) + 1
+        if self.num_envs * max(need, self.grid_start.shape[1]) * 8 > MAX_KEPT_GRID_BYTES:
+            self.kept_grids = False
+            self.grid_start = np.zeros((self.num_envs, 1), dtype=np.int64)
+            return
+        self.kept_grids = True
         if need > self.grid_start.shape[1]:
             wider = np.zeros((self.num_envs, need), dtype=np.int64)
             wider[:, : self.grid_start.shape[1]] = self.grid_start
@@ -398,7 +411,7 @@ class HerdingCore:
                 self.x, self.y, self.vx, self.vy, self.bx, self.by, self.ox, self.oy,
                 self.rng_dynamics, self.rng_dispersion, self.steps, self.success, self.in_goal, self.bad,
                 self.collect, self.drive, self._disp, acts, ctrl, self.kind, go, self.last, self._block,
-                self.grid_origin, self.grid_shape, self.grid_start, self.grid_x, self.grid_y,
+                self.kept_grids, self.grid_origin, self.grid_shape, self.grid_start, self.grid_x, self.grid_y,
             )  # fmt: skip
         if (self.bad == -2).any():
             e = int(np.flatnonzero(self.bad == -2)[0])
