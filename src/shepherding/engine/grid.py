@@ -14,16 +14,21 @@ import numpy as np
 from shepherding.engine.jit import njit
 
 
+@njit(inline="always")
+def _extent(ox, oy, cell):
+    """The grid's origin and size in cells, (origin_x, origin_y, ncx, ncy), of at least one obstacle."""
+    x0 = ox.min()
+    y0 = oy.min()
+    return x0, y0, int(math.floor((ox.max() - x0) / cell)) + 1, int(math.floor((oy.max() - y0) / cell)) + 1
+
+
 @njit
 def build_grid(ox, oy, cell):
     """(origin_x, origin_y, ncx, ncy, start, gx, gy): obstacles sorted by cell, CSR-style."""
     k = ox.shape[0]
     if k == 0:
         return ox.dtype.type(0.0), ox.dtype.type(0.0), 0, 0, np.zeros(1, np.int64), ox, oy  # empty: no copies
-    x0 = ox.min()
-    y0 = oy.min()
-    ncx = int(math.floor((ox.max() - x0) / cell)) + 1
-    ncy = int(math.floor((oy.max() - y0) / cell)) + 1
+    x0, y0, ncx, ncy = _extent(ox, oy, cell)
     cell_of = np.empty(k, np.int64)
     counts = np.zeros(ncx * ncy + 1, np.int64)
     for q in range(k):
@@ -50,10 +55,7 @@ def grid_cells(ox, oy, cells, idx):
     if ox.shape[1] == 0:
         return most
     for e in idx:
-        x0 = ox[e].min()
-        y0 = oy[e].min()
-        ncx = int(math.floor((ox[e].max() - x0) / cells[e])) + 1
-        ncy = int(math.floor((oy[e].max() - y0) / cells[e])) + 1
+        _, _, ncx, ncy = _extent(ox[e], oy[e], cells[e])
         most = max(most, ncx * ncy)
     return most
 
@@ -72,8 +74,6 @@ def store_grids(ox, oy, cells, idx, origin, shape, start, gx, gy):
         shape[e, 1] = ncy
         for c in range(st.shape[0]):
             start[e, c] = st[c]
-        for c in range(st.shape[0], start.shape[1]):
-            start[e, c] = st[st.shape[0] - 1]
         for q in range(sx.shape[0]):
             gx[e, q] = sx[q]
             gy[e, q] = sy[q]

@@ -152,9 +152,8 @@ class HerdingCore:
             return
         self.kept_grids = True
         if need > self.grid_start.shape[1]:
-            wider = np.zeros((self.num_envs, need), dtype=np.int64)
+            wider = np.zeros((self.num_envs, need), dtype=np.int64)  # a grid reads only its own cells' starts
             wider[:, : self.grid_start.shape[1]] = self.grid_start
-            wider[:, self.grid_start.shape[1] :] = self.grid_start[:, -1:]
             self.grid_start = wider
         store_grids(self.ox, self.oy, cells, idx, self.grid_origin, self.grid_shape, self.grid_start, self.grid_x,
                     self.grid_y)  # fmt: skip
