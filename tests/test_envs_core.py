@@ -459,6 +459,28 @@ def test_default_reward_is_progress_plus_bonus_minus_step_cost():
     assert seen_success
 
 
+def test_a_step_records_the_sheep_before_it_and_the_goal_distances_for_every_environment():
+    """prev_x, prev_y are the sheep before the call (not before its last repeat), for the environments that moved
+    and for those held back or ended; goal_distance is measured after the call, prev_goal_distance before it."""
+    sc = Scenario(n_sheep=12, max_steps=40)
+    core = HerdingCore(sc, 5)
+    core.reset([0, 1, 2, 3, 4])
+    core.step(None, repeat=38, active=np.array([True, True, True, True, False]))  # 0-3 near their cap, 4 fresh
+    rng = np.random.default_rng(1)
+    for repeat in (1, 3, 1):
+        before = core.sheep.copy()
+        gd_before = _mean_goal_distance(before, core.goal, core.goal_radius, np.inf)
+        active = np.array([True, False, True, True, True])
+        taken = core.step(rng.uniform(-1, 1, (5, 1, 2)), repeat=repeat, active=active)
+        np.testing.assert_array_equal(np.stack([core.prev_x, core.prev_y], axis=-1), before)
+        np.testing.assert_allclose(core.prev_goal_distance, gd_before, rtol=1e-12)
+        np.testing.assert_allclose(
+            core.goal_distance, _mean_goal_distance(core.sheep, core.goal, core.goal_radius, np.inf), rtol=1e-12
+        )
+        assert taken[1] == 0 and (taken[[0, 2, 3, 4]] > 0).any()
+    assert core.ended[[0, 2, 3]].all()  # past their cap: they stopped, and were still recorded
+
+
 def test_reward_params_are_validated():
     with pytest.raises(ValueError, match="step_cost"):
         RewardParams(step_cost=-1.0)

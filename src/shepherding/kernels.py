@@ -199,6 +199,7 @@ def _build_stepping_signatures(dtype: str) -> dict[str, tuple]:
             arr(3), arr(2, np.bool_), numba.typeof(1), arr(1, np.bool_), arr(3, np.float64),  # actions ... last
             numba.typeof(1),  # block
             numba.typeof(True), arr(2), arr(2, np.int64), arr(2, np.int64), arr(2), arr(2),  # the obstacle grids
+            numba.typeof(True), arr(2), arr(2), arr(1, np.float64), arr(1, np.float64),  # keep_prev ... goal_d
         ),
         "expert_batch": (
             rows[0], *rows[2:], *state, arr(2, np.uint64), arr(2), arr(2), arr(3, np.float64),

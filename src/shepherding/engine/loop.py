@@ -27,6 +27,7 @@ from shepherding.engine.dispersion import dispersion_index
 from shepherding.engine.geometry import flock_stats
 from shepherding.engine.grid import build_grid, grid_row
 from shepherding.engine.jit import fconst, njit
+from shepherding.engine.observe import mean_goal_distance
 from shepherding.engine.rng import fill_uniform
 from shepherding.engine.world import (
     ACTION_TARGET,
@@ -390,10 +391,17 @@ def step_batch(world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy
 def advance_batch(world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox, oy, rng_dyn, rng_disp,
                   steps, success, in_goal, bad, collect, drive, disp,
                   actions, control, kind, active, last, block,
-                  kept_grids, grid_origin, grid_shape, grid_start, grid_x, grid_y):  # fmt: skip
+                  kept_grids, grid_origin, grid_shape, grid_start, grid_x, grid_y,
+                  keep_prev, prev_x, prev_y, goal, goal_d):  # fmt: skip
     """One step of every ``active`` environment that has not ended: :func:`run_env` itself, to ``steps[e] + 1``,
     so a step here is the very step of ``run_batch`` (same code, same draws, same bits); the dogs with
     ``control[e, j]`` follow ``actions[e, j]`` (``kind``: 0 velocity, 1 target), the others the strategy.
+
+    For every environment, stepped or not: with ``keep_prev`` the sheep's positions before the step are copied
+    to ``prev_x, prev_y`` (B, N) first, and after it ``goal_d`` (B,) float64 receives the sheep's mean distance
+    to the goal's edge (:func:`~shepherding.engine.observe.mean_goal_distance`; ``goal`` = (x, y, radius),
+    float64). Both are done here, while the environment's state is in its thread's cache, rather than in
+    passes of their own over the batch.
 
     With ``kept_grids``, ``grid_*`` hold each environment's obstacle grid, as
     :func:`~shepherding.engine.grid.store_grids` kept it from its obstacles: the grid ``run_env`` builds once per
@@ -413,6 +421,10 @@ def advance_batch(world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox,
         work = new_work(x, bx)  # once per block, not per environment and step: a dozen arrays each time
         first = np.int64(blk) * block  # np.int64: the parallel loop's index is unsigned (see run_batch)
         for e in range(first, min(b, first + block)):
+            if keep_prev:
+                for i in range(n):
+                    prev_x[e, i] = x[e, i]
+                    prev_y[e, i] = y[e, i]
             if active[e]:
                 clear_work(work)
                 if kept_grids:
@@ -423,6 +435,7 @@ def advance_batch(world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox,
                            rng_dyn, rng_disp, steps, success, in_goal, bad, collect, drive, disp,
                            False, rec_sheep, rec_dogs, rec_mode, rec_target, rec_chased,
                            actions, control, kind, last, work, grid)  # fmt: skip
+            goal_d[e] = mean_goal_distance(x[e], y[e], goal[0], goal[1], goal[2], math.inf)
 
 
 @njit(parallel=True)

@@ -178,17 +178,32 @@ def grid(x, y, bx, by, ox, oy, size, gx, gy, gr, out):
                 img[r, c, G_DOGS] = 255
 
 
+@njit(inline="always")
+def mean_goal_distance(x, y, gx, gy, gr, cap):
+    """One environment's mean distance of the sheep ``x, y`` (N,) to the goal's edge (0 inside; each at most
+    ``cap``), float64."""
+    n = x.shape[0]
+    total = 0.0
+    for i in range(n):
+        d = math.sqrt((x[i] - gx) ** 2 + (y[i] - gy) ** 2) - gr
+        total += min(max(d, 0.0), cap)
+    return total / n
+
+
 @njit(parallel=True)
 def goal_distance(x, y, gx, gy, gr, cap, out):
     """Each environment's mean distance of the sheep to the goal's edge (0 inside; each at most ``cap``), into
     out (B,) float64."""
-    b, n = x.shape
-    for e in nb.prange(b):
-        total = 0.0
-        for i in range(n):
-            d = math.sqrt((x[e, i] - gx) ** 2 + (y[e, i] - gy) ** 2) - gr
-            total += min(max(d, 0.0), cap)
-        out[e] = total / n
+    for e in nb.prange(x.shape[0]):
+        out[e] = mean_goal_distance(x[e], y[e], gx, gy, gr, cap)
+
+
+@njit(parallel=True)
+def goal_progress(px, py, x, y, gx, gy, gr, cap, out):
+    """Each environment's progress towards the goal: the :func:`goal_distance` of the sheep ``px, py`` (B, N)
+    less that of ``x, y``, in one pass over the batch, into out (B,) float64."""
+    for e in nb.prange(x.shape[0]):
+        out[e] = mean_goal_distance(px[e], py[e], gx, gy, gr, cap) - mean_goal_distance(x[e], y[e], gx, gy, gr, cap)
 
 
 @njit(parallel=True)

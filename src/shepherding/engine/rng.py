@@ -88,27 +88,46 @@ def _rotl(x, k):
 
 
 @njit(inline="always")
+def _advance(s0, s1, s2, s3):
+    """One xoshiro256** output and the state after it, as values."""
+    result = _rotl(s1 * np.uint64(5), 7) * np.uint64(9)
+    t = s1 << np.uint64(17)
+    s2 ^= s0
+    s3 ^= s1
+    s1 ^= s2
+    s0 ^= s3
+    s2 ^= t
+    s3 = _rotl(s3, 45)
+    return result, s0, s1, s2, s3
+
+
+@njit(inline="always")
+def _unit(word):
+    """The top 53 bits of a 64-bit word as a float64 in [0, 1)."""
+    return np.float64(word >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@njit(inline="always")
 def next_u64(s):
-    result = _rotl(s[1] * np.uint64(5), 7) * np.uint64(9)
-    t = s[1] << np.uint64(17)
-    s[2] ^= s[0]
-    s[3] ^= s[1]
-    s[1] ^= s[2]
-    s[0] ^= s[3]
-    s[2] ^= t
-    s[3] = _rotl(s[3], 45)
+    result, s[0], s[1], s[2], s[3] = _advance(s[0], s[1], s[2], s[3])
     return result
 
 
 @njit(inline="always")
 def uniform(s):
     """A float64 in [0, 1) with 53 random bits."""
-    return np.float64(next_u64(s) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+    return _unit(next_u64(s))
 
 
 @njit
 def fill_uniform(s, out):
-    """Fill a float array (any shape, C order) with U[0,1) draws from stream ``s``."""
+    """Fill a float array (any shape, C order) with U[0,1) draws from stream ``s``.
+
+    The state is held in locals for the loop and written back once: read and written through ``s`` at every
+    draw (which LLVM must assume the output may alias) it cost twice as much; the draws are the same."""
     flat = out.reshape(-1)
+    s0, s1, s2, s3 = s[0], s[1], s[2], s[3]
     for i in range(flat.shape[0]):
-        flat[i] = uniform(s)
+        word, s0, s1, s2, s3 = _advance(s0, s1, s2, s3)
+        flat[i] = _unit(word)
+    s[0], s[1], s[2], s[3] = s0, s1, s2, s3

@@ -166,6 +166,7 @@ class HerdingCore:
         self.size = float(scenario.arena.size)
         self.goal = (float(scenario.arena.goal[0]), float(scenario.arena.goal[1]))
         self.goal_radius = float(scenario.arena.goal_radius)
+        self._goal = np.array([*self.goal, self.goal_radius], dtype=np.float64)  # for the kernel
         self.dog_speed = float(scenario.dog_speed)
         self.sheep_speed = float(scenario.sheep.speed)
         self.max_steps = int(scenario.max_steps)
@@ -373,18 +374,15 @@ class HerdingCore:
                 raise ValueError(f"active must be a bool array of shape ({self.num_envs},), got {a.dtype} {a.shape}")
             go &= a
         start = self.steps.copy()
-        np.copyto(self.prev_x, self.x)
-        np.copyto(self.prev_y, self.y)
         self.prev_goal_distance[:] = self.goal_distance
         with self.using_threads():
-            for _ in range(repeat):
+            for r in range(repeat):
                 np.copyto(self.prev_bx, self.bx)
                 np.copyto(self.prev_by, self.by)
-                self._advance(acts, ctrl, go)
+                self._advance(acts, ctrl, go, keep_prev=r == 0)  # also prev_x, prev_y and the goal distances
                 go &= ~self.ended
                 if not go.any():
                     break
-            self._update_goal_distance()
         return self.steps - start
 
     @contextlib.contextmanager
@@ -400,7 +398,9 @@ class HerdingCore:
         finally:
             numba.set_num_threads(old)
 
-    def _advance(self, acts: np.ndarray, ctrl: np.ndarray, go: np.ndarray) -> None:
+    def _advance(self, acts: np.ndarray, ctrl: np.ndarray, go: np.ndarray, keep_prev: bool) -> None:
+        """One kernel step of the environments ``go``; with ``keep_prev`` the kernel first copies every
+        environment's sheep to ``prev_x, prev_y``, and it measures every ``goal_distance`` after the step."""
         r = self.rows
         # blocks of a few environments, handed out as threads free up: a step waits for its slowest thread,
         # so on a busy machine equal static shares would wait for the thread that lost its core
@@ -411,6 +411,7 @@ class HerdingCore:
                 self.rng_dynamics, self.rng_dispersion, self.steps, self.success, self.in_goal, self.bad,
                 self.collect, self.drive, self._disp, acts, ctrl, self.kind, go, self.last, self._block,
                 self.kept_grids, self.grid_origin, self.grid_shape, self.grid_start, self.grid_x, self.grid_y,
+                keep_prev, self.prev_x, self.prev_y, self._goal, self.goal_distance,
             )  # fmt: skip
         if (self.bad == -2).any():
             e = int(np.flatnonzero(self.bad == -2)[0])

@@ -382,8 +382,9 @@ class HerdingVectorEnv(VectorEnv):
     @staticmethod
     def _masked(info: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, np.ndarray]:
         out: dict[str, np.ndarray] = {}
-        for k, v in info.items():
-            out[k] = np.where(mask, v, np.zeros_like(v))
+        everyone = bool(mask.all())
+        for k, v in info.items():  # the values are the core's copies: an environment's own, or zero if masked
+            out[k] = v if everyone else np.where(mask, v, np.zeros_like(v))
             out[f"_{k}"] = mask.copy()
         return out
 

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from shepherding.engine.observe import goal_distance, nearest_dog, sheep_goal_distances
+from shepherding.engine.observe import goal_progress, nearest_dog, sheep_goal_distances
 from shepherding.envs.core import HerdingCore
 from shepherding.params import Validated, param
 
@@ -88,12 +88,9 @@ class DefaultReward:
         moved = t.steps_taken > 0
         bonus = p.success_bonus * t.succeeded - p.step_cost * t.steps_taken
         if not p.per_dog:
-            before = np.empty(core.num_envs)
-            after = np.empty(core.num_envs)
-            goal_distance(t.prev_x, t.prev_y, gx, gy, core.goal_radius, cap, before)
-            goal_distance(core.x, core.y, gx, gy, core.goal_radius, cap, after)
-            progress = (before - after) / core.sheep_speed
-            return np.where(moved, p.progress * progress + bonus, 0.0)
+            gain = np.empty(core.num_envs)
+            goal_progress(t.prev_x, t.prev_y, core.x, core.y, gx, gy, core.goal_radius, cap, gain)
+            return np.where(moved, p.progress * (gain / core.sheep_speed) + bonus, 0.0)
         before = np.empty(t.prev_x.shape)
         after = np.empty(t.prev_x.shape)
         owner = np.empty(t.prev_x.shape, dtype=np.int64)
