@@ -1,16 +1,17 @@
 """Throughput of the environments: the native vector env against Gymnasium's SyncVectorEnv over the single env,
 and against the closed-loop kernel (``simulate``), all measured in this one run.
 
-    python benchmarks/bench_envs.py [--envs 1024] [--sheep 100] [--steps 40] [--repeats 3] [--threads 2]
+    python benchmarks/bench_envs.py [--envs 1024] [--sheep 100] [--steps 40] [--repeats 7] [--threads 2]
                                     [--dtype float64]
 
 Random velocity actions (one dog), ``features`` observations, the default reward, next-step autoreset. Each
 figure is env-steps per second, the median of ``--repeats`` timed rounds of ``--steps`` vector steps, after one
-warm-up round. The three sides take turns, a round each, so that a slow spell of a shared machine falls on all
-of them; each ratio is the median of the rounds' ratios. A step's cost changes as an episode goes on (the flock
-gathers or scatters), so the closed loop covers the same window: the same number of environments from the same
-start states, with the El-Fiqi dog, for as many steps as the other side's rounds together (``simulate`` with
-that step cap; its kernel time).
+warm-up round (7 by default: on a shared machine one round's ratio moves by a quarter from the next, and a
+median of 3 moved by a tenth from run to run). The three sides take turns, a round each, so that a slow spell
+of a shared machine falls on all of them; each ratio is the median of the rounds' ratios. A step's cost changes
+as an episode goes on (the flock gathers or scatters), so the closed loop covers the same window: the same
+number of environments from the same start states, with the El-Fiqi dog, for as many steps as the other side's
+rounds together (``simulate`` with that step cap; its kernel time).
 
 Targets (docs/environments.md#performance): native >= 20x SyncVectorEnv, native >= 50% of the closed loop. The
 last line, the closed loop over SyncVectorEnv, is what the kernel alone makes of the same window. The native env
@@ -69,7 +70,7 @@ def main() -> None:
     p.add_argument("--sync-envs", type=int, default=1024, help="environments of the SyncVectorEnv")
     p.add_argument("--sheep", type=int, default=100)
     p.add_argument("--steps", type=int, default=40, help="vector steps per timed round")
-    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--repeats", type=int, default=7)
     p.add_argument("--threads", type=int, default=None, help="Numba threads (default: all cores)")
     p.add_argument("--dtype", choices=("float64", "float32"), default="float64", help="the kernels' float type")
     args = p.parse_args()

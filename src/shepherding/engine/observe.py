@@ -46,6 +46,37 @@ def _clip(v):
     return min(max(v, -1.0), 1.0)
 
 
+FEATURE_BLOCK = 16  # environments per block of features: their buffers are allocated once a block
+
+
+@njit(inline="always")
+def _nearest(d, kept, near_d, near_i):
+    """The ``kept`` smallest of the distances ``d`` (N,) into ``near_d, near_i``, nearest first, ties by lower
+    index (as a stable sort would): one pass, a sheep entering the short sorted list only when strictly nearer
+    than its last, so the branch is rare once the list is full."""
+    for i in range(kept):
+        di = d[i]
+        q = i
+        while q > 0 and di < near_d[q - 1]:
+            near_d[q] = near_d[q - 1]
+            near_i[q] = near_i[q - 1]
+            q -= 1
+        near_d[q] = di
+        near_i[q] = i
+    worst = near_d[kept - 1]
+    for i in range(kept, d.shape[0]):
+        di = d[i]
+        if di < worst:
+            q = kept - 1
+            while q > 0 and di < near_d[q - 1]:
+                near_d[q] = near_d[q - 1]
+                near_i[q] = near_i[q - 1]
+                q -= 1
+            near_d[q] = di
+            near_i[q] = i
+            worst = near_d[kept - 1]
+
+
 @njit(parallel=True)
 def features(x, y, bx, by, pbx, pby, size, s_beta, gx, gy, gr, k, out):
     """One row per dog (out: (B, M, feature_size(k, M)) float32): see the F_* slots, then the k sheep nearest
@@ -53,58 +84,51 @@ def features(x, y, bx, by, pbx, pby, size, s_beta, gx, gy, gr, k, out):
     b, n = x.shape
     n_dogs = bx.shape[1]
     inv = 1.0 / size
-    for e in nb.prange(b):
-        cx, cy, far, spread = flock_stats(x[e], y[e])
-        r2 = gr * gr
-        count = 0
-        for i in range(n):
-            count += (x[e, i] - gx) ** 2 + (y[e, i] - gy) ** 2 <= r2
-        near_d = np.empty(k, dtype=np.float64)  # the nearest sheep so far, nearest first, ties by lower index
+    kept = min(k, n)
+    r2 = gr * gr
+    for blk in nb.prange((b + FEATURE_BLOCK - 1) // FEATURE_BLOCK):
+        near_d = np.empty(k, dtype=np.float64)
         near_i = np.empty(k, dtype=np.int64)
-        kept = min(k, n)
-        for j in range(n_dogs):
-            row = out[e, j]
-            dx0 = bx[e, j]
-            dy0 = by[e, j]
-            row[F_X] = _clip(dx0 * inv - 0.5)
-            row[F_Y] = _clip(dy0 * inv - 0.5)
-            row[F_VX] = _clip((dx0 - pbx[e, j]) / s_beta)
-            row[F_VY] = _clip((dy0 - pby[e, j]) / s_beta)
-            row[F_CX] = _clip((cx - dx0) * inv)
-            row[F_CY] = _clip((cy - dy0) * inv)
-            row[F_FX] = _clip((x[e, far] - dx0) * inv)
-            row[F_FY] = _clip((y[e, far] - dy0) * inv)
-            row[F_GX] = _clip((gx - dx0) * inv)
-            row[F_GY] = _clip((gy - dy0) * inv)
-            row[F_GCX] = _clip((gx - cx) * inv)
-            row[F_GCY] = _clip((gy - cy) * inv)
-            row[F_SPREAD] = _clip(spread * inv)
-            row[F_IN_GOAL] = count / n
-            # one pass, insertion into the short sorted list: a sheep enters only when strictly nearer than the
-            # list's last, so equal distances keep index order (as a stable sort would), and the branch is rare
-            filled = 0
+        d = np.empty(n, dtype=np.float64)  # one dog's squared distances to the sheep
+        first = np.int64(blk) * FEATURE_BLOCK
+        for e in range(first, min(b, first + FEATURE_BLOCK)):
+            xe = x[e]
+            ye = y[e]
+            cx, cy, far, spread = flock_stats(xe, ye)
+            count = 0
             for i in range(n):
-                d = (x[e, i] - dx0) ** 2 + (y[e, i] - dy0) ** 2
-                if filled < kept or d < near_d[kept - 1]:
-                    q = filled if filled < kept else kept - 1
-                    while q > 0 and d < near_d[q - 1]:
-                        near_d[q] = near_d[q - 1]
-                        near_i[q] = near_i[q - 1]
-                        q -= 1
-                    near_d[q] = d
-                    near_i[q] = i
-                    if filled < kept:
-                        filled += 1
-            for q in range(k):
-                last = near_i[min(q, kept - 1)]  # fewer sheep than k: the last is repeated
-                row[N_FIXED + 2 * q] = _clip((x[e, last] - dx0) * inv)
-                row[N_FIXED + 2 * q + 1] = _clip((y[e, last] - dy0) * inv)
-            c = N_FIXED + 2 * k
-            for m in range(n_dogs):
-                if m != j:
-                    row[c] = _clip((bx[e, m] - dx0) * inv)
-                    row[c + 1] = _clip((by[e, m] - dy0) * inv)
-                    c += 2
+                count += (xe[i] - gx) ** 2 + (ye[i] - gy) ** 2 <= r2
+            for j in range(n_dogs):
+                row = out[e, j]
+                dx0 = bx[e, j]
+                dy0 = by[e, j]
+                row[F_X] = _clip(dx0 * inv - 0.5)
+                row[F_Y] = _clip(dy0 * inv - 0.5)
+                row[F_VX] = _clip((dx0 - pbx[e, j]) / s_beta)
+                row[F_VY] = _clip((dy0 - pby[e, j]) / s_beta)
+                row[F_CX] = _clip((cx - dx0) * inv)
+                row[F_CY] = _clip((cy - dy0) * inv)
+                row[F_FX] = _clip((xe[far] - dx0) * inv)
+                row[F_FY] = _clip((ye[far] - dy0) * inv)
+                row[F_GX] = _clip((gx - dx0) * inv)
+                row[F_GY] = _clip((gy - dy0) * inv)
+                row[F_GCX] = _clip((gx - cx) * inv)
+                row[F_GCY] = _clip((gy - cy) * inv)
+                row[F_SPREAD] = _clip(spread * inv)
+                row[F_IN_GOAL] = count / n
+                for i in range(n):  # a pass of its own, which vectorises
+                    d[i] = (xe[i] - dx0) ** 2 + (ye[i] - dy0) ** 2
+                _nearest(d, kept, near_d, near_i)
+                for q in range(k):
+                    last = near_i[min(q, kept - 1)]  # fewer sheep than k: the last is repeated
+                    row[N_FIXED + 2 * q] = _clip((xe[last] - dx0) * inv)
+                    row[N_FIXED + 2 * q + 1] = _clip((ye[last] - dy0) * inv)
+                c = N_FIXED + 2 * k
+                for m in range(n_dogs):
+                    if m != j:
+                        row[c] = _clip((bx[e, m] - dx0) * inv)
+                        row[c + 1] = _clip((by[e, m] - dy0) * inv)
+                        c += 2
 
 
 @njit(parallel=True)
