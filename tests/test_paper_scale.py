@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pandas as pd
 import pytest
 
 from shepherding.experiments import experiment
@@ -47,7 +48,10 @@ def test_the_summary_and_tables_are_the_stores(tmp_path, monkeypatch):
         assert ours[key] == shipped[key], key
     for csv in (docs / "tables").glob("*.csv"):
         if csv.name != "configuration.csv":  # it names the folder the store was read from
-            assert csv.read_text() == (DOCS / "tables" / csv.name).read_text(), csv.name
+            # the same table; fitted numbers to 1e-9 relative: least squares' last bits follow the CPU's BLAS
+            # kernels (an AVX2 host and an AVX-512 one differ there), and the tables print every digit
+            made, kept = pd.read_csv(csv), pd.read_csv(DOCS / "tables" / csv.name)
+            pd.testing.assert_frame_equal(made, kept, check_exact=False, rtol=1e-9, atol=0.0, obj=csv.name)
 
 
 @pytest.mark.parametrize("name", ["exp2-fig8.png", "exp2-fig9a.png", "exp2-fig9c.png"])
