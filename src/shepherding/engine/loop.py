@@ -397,11 +397,12 @@ def advance_batch(world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox,
     so a step here is the very step of ``run_batch`` (same code, same draws, same bits); the dogs with
     ``control[e, j]`` follow ``actions[e, j]`` (``kind``: 0 velocity, 1 target), the others the strategy.
 
-    For every environment, stepped or not: with ``keep_prev`` the sheep's positions before the step are copied
-    to ``prev_x, prev_y`` (B, N) first, and after it ``goal_d`` (B,) float64 receives the sheep's mean distance
-    to the goal's edge (:func:`~shepherding.engine.observe.mean_goal_distance`; ``goal`` = (x, y, radius),
-    float64). Both are done here, while the environment's state is in its thread's cache, rather than in
-    passes of their own over the batch.
+    With ``keep_prev`` the sheep's positions before the step are copied to ``prev_x, prev_y`` (B, N) first, for
+    every environment, stepped or not; after the step ``goal_d`` (B,) float64 receives each stepped
+    environment's mean distance of the sheep to the goal's edge
+    (:func:`~shepherding.engine.observe.mean_goal_distance`; ``goal`` = (x, y, radius), float64; the others did
+    not move, so theirs stands). Both are done here, while the environment's state is in its thread's cache,
+    rather than in passes of their own over the batch.
 
     With ``kept_grids``, ``grid_*`` hold each environment's obstacle grid, as
     :func:`~shepherding.engine.grid.store_grids` kept it from its obstacles: the grid ``run_env`` builds once per
@@ -435,7 +436,7 @@ def advance_batch(world, wint, fprm, fint, sprm, sint, x, y, vx, vy, bx, by, ox,
                            rng_dyn, rng_disp, steps, success, in_goal, bad, collect, drive, disp,
                            False, rec_sheep, rec_dogs, rec_mode, rec_target, rec_chased,
                            actions, control, kind, last, work, grid)  # fmt: skip
-            goal_d[e] = mean_goal_distance(x[e], y[e], goal[0], goal[1], goal[2], math.inf)
+                goal_d[e] = mean_goal_distance(x[e], y[e], goal[0], goal[1], goal[2], math.inf)
 
 
 @njit(parallel=True)

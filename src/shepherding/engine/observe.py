@@ -50,30 +50,28 @@ FEATURE_BLOCK = 16  # environments per block of features: their buffers are allo
 
 
 @njit(inline="always")
+def _insert(near_d, near_i, q, di, i):
+    """Put sheep ``i`` at distance ``di`` into the sorted list at slot ``q`` or before, shifting the farther ones
+    down (a tie stays behind: the lower index first)."""
+    while q > 0 and di < near_d[q - 1]:
+        near_d[q] = near_d[q - 1]
+        near_i[q] = near_i[q - 1]
+        q -= 1
+    near_d[q] = di
+    near_i[q] = i
+
+
+@njit(inline="always")
 def _nearest(d, kept, near_d, near_i):
     """The ``kept`` smallest of the distances ``d`` (N,) into ``near_d, near_i``, nearest first, ties by lower
     index (as a stable sort would): one pass, a sheep entering the short sorted list only when strictly nearer
     than its last, so the branch is rare once the list is full."""
     for i in range(kept):
-        di = d[i]
-        q = i
-        while q > 0 and di < near_d[q - 1]:
-            near_d[q] = near_d[q - 1]
-            near_i[q] = near_i[q - 1]
-            q -= 1
-        near_d[q] = di
-        near_i[q] = i
+        _insert(near_d, near_i, i, d[i], i)
     worst = near_d[kept - 1]
     for i in range(kept, d.shape[0]):
-        di = d[i]
-        if di < worst:
-            q = kept - 1
-            while q > 0 and di < near_d[q - 1]:
-                near_d[q] = near_d[q - 1]
-                near_i[q] = near_i[q - 1]
-                q -= 1
-            near_d[q] = di
-            near_i[q] = i
+        if d[i] < worst:
+            _insert(near_d, near_i, kept - 1, d[i], i)
             worst = near_d[kept - 1]
 
 

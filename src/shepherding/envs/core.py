@@ -400,7 +400,7 @@ class HerdingCore:
 
     def _advance(self, acts: np.ndarray, ctrl: np.ndarray, go: np.ndarray, keep_prev: bool) -> None:
         """One kernel step of the environments ``go``; with ``keep_prev`` the kernel first copies every
-        environment's sheep to ``prev_x, prev_y``, and it measures every ``goal_distance`` after the step."""
+        environment's sheep to ``prev_x, prev_y``, and it measures the stepped ones' ``goal_distance`` after it."""
         r = self.rows
         # blocks of a few environments, handed out as threads free up: a step waits for its slowest thread,
         # so on a busy machine equal static shares would wait for the thread that lost its core
